@@ -1,0 +1,20 @@
+//! porekit: digital rock physics with Smoothed Particle Hydrodynamics.
+//!
+//! Stages (each a subcommand, chained by Makefiles through HDF5 files):
+//! `mesh` (image or packing -> particle scene), `flow` (single-phase permeability),
+//! `relperm` (two-phase drainage and imbibition).
+//!
+//! Layout: numerics (`kernel`, `neighbors`, `particles`, `geometry`, `physics`, `solvers`,
+//! `analysis`) never open files; `io` is the only user of the image, HDF5 and VTK crates;
+//! `pipeline` glues io and numerics; `cli` parses arguments into parameter structs.
+
+pub mod cli;
+pub mod geometry;
+pub mod io;
+pub mod kernel;
+pub mod math;
+pub mod mesh;
+pub mod neighbors;
+pub mod particles;
+pub mod pipeline;
+pub mod scene;

@@ -1,0 +1,100 @@
+//! Scalar and vector types shared by every module, and the periodic box.
+//!
+//! One source serves 2D and 3D: everything numeric is generic over `const D: usize`
+//! and uses `Vector<D>`; the dimension is picked at run time from the input.
+
+use nalgebra::SVector;
+
+/// Floating-point type of all numerics.
+pub type Real = f64;
+
+/// A point or displacement in `D` dimensions (m).
+pub type Vector<const D: usize> = SVector<Real, D>;
+
+/// Axis letter for messages and JSON (`x`, `y`, `z`).
+pub fn axis_name(axis: usize) -> char {
+    ['x', 'y', 'z'][axis]
+}
+
+/// Parse `x|y|z` into an axis index, checking it exists in `dim` dimensions.
+pub fn parse_axis(text: &str, dim: usize) -> Option<usize> {
+    let axis = match text.trim().to_ascii_lowercase().as_str() {
+        "x" | "0" => 0,
+        "y" | "1" => 1,
+        "z" | "2" => 2,
+        _ => return None,
+    };
+    (axis < dim).then_some(axis)
+}
+
+/// Axis-aligned simulation box with per-axis periodicity.
+///
+/// Periodic axes wrap positions into `[min, max)` and use minimum-image displacements;
+/// non-periodic axes are bounded by walls made of particles (which may lie outside the box).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Domain<const D: usize> {
+    pub min: Vector<D>,
+    pub max: Vector<D>,
+    pub periodic: [bool; D],
+}
+
+impl<const D: usize> Domain<D> {
+    pub fn new(min: Vector<D>, max: Vector<D>, periodic: [bool; D]) -> Self {
+        Self { min, max, periodic }
+    }
+
+    /// Edge lengths (m).
+    pub fn lengths(&self) -> Vector<D> {
+        self.max - self.min
+    }
+
+    /// Volume (area in 2D) of the box (m^D).
+    pub fn volume(&self) -> Real {
+        self.lengths().iter().product()
+    }
+
+    /// Minimum-image displacement: shortest periodic image of `d` (valid while every periodic
+    /// edge is at least twice the interaction range).
+    #[inline]
+    pub fn min_image(&self, mut d: Vector<D>) -> Vector<D> {
+        for a in 0..D {
+            if self.periodic[a] {
+                let l = self.max[a] - self.min[a];
+                d[a] -= l * (d[a] / l).round();
+            }
+        }
+        d
+    }
+
+    /// Bring a position back into the box along its periodic axes.
+    #[inline]
+    pub fn wrap(&self, mut x: Vector<D>) -> Vector<D> {
+        for a in 0..D {
+            if self.periodic[a] {
+                let l = self.max[a] - self.min[a];
+                let mut t = (x[a] - self.min[a]).rem_euclid(l);
+                if t >= l {
+                    t = 0.0; // rem_euclid may round up to l
+                }
+                x[a] = self.min[a] + t;
+            }
+        }
+        x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn min_image_and_wrap_respect_periodic_axes() {
+        let d = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::new(10.0, 4.0), [true, false]);
+        let m = d.min_image(Vector::<2>::new(9.0, 3.5));
+        assert!((m[0] + 1.0).abs() < 1e-12 && (m[1] - 3.5).abs() < 1e-12);
+        let w = d.wrap(Vector::<2>::new(-0.5, 7.0));
+        assert!((w[0] - 9.5).abs() < 1e-12 && (w[1] - 7.0).abs() < 1e-12);
+        assert_eq!(parse_axis("z", 2), None);
+        assert_eq!(parse_axis("Y", 3), Some(1));
+    }
+}
