@@ -39,7 +39,7 @@ pub struct Scene<const D: usize> {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MeshReport {
     pub relaxation_iterations: usize,
-    /// Final relaxation residual relative to the first one.
+    /// Final relaxation residual: RMS particle step of the last iteration (spacings).
     pub relaxation_residual: Real,
     /// std/mean of the kernel number density of fluid particles near walls.
     pub wall_number_density_spread: Real,

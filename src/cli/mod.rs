@@ -1,1 +1,67 @@
-//! (in progress)
+//! Command line: clap argument structs per subcommand, turned into pipeline calls.
+//! Nothing numeric lives here.
+
+mod mesh;
+
+pub use mesh::{flow_axis_index, MeshArgs};
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "porekit", version, about = "Digital rock physics with SPH: particle scenes, permeability, relative permeability")]
+pub struct Cli {
+    /// More output (debug).
+    #[arg(short, long, global = true)]
+    pub verbose: bool,
+    /// Only warnings and errors.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long, global = true)]
+    pub threads: Option<usize>,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Image stack or generated packing -> particle scene (HDF5, optional VTU).
+    Mesh(Box<MeshArgs>),
+    /// Print a summary of a scene or state file.
+    Info {
+        file: PathBuf,
+        /// Machine-readable JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write a scene or state file as VTU for ParaView.
+    Export {
+        file: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+/// Parse the command line and run it.
+pub fn run() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    crate::log::set_level(if cli.quiet { 0 } else if cli.verbose { 2 } else { 1 });
+    if let Some(n) = cli.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global()?;
+    }
+    match cli.command {
+        Command::Mesh(args) => crate::pipeline::mesh::run(&args.resolve()?),
+        Command::Info { file, json } => crate::pipeline::info::run(&file, json),
+        Command::Export { file, output } => crate::pipeline::info::export(&file, &output),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn clap_definition_is_consistent() {
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
+    }
+}

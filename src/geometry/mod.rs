@@ -3,6 +3,7 @@
 
 pub mod edt;
 pub mod packing;
+pub mod primitives;
 
 use crate::math::{Real, Vector};
 
@@ -38,12 +39,13 @@ pub trait LevelSet<const D: usize>: Sync {
 /// Signed distance sampled on a regular grid (cell centres), interpolated multilinearly.
 ///
 /// Grid point `i` (x fastest) sits at `origin + (i + 0.5) * cell` along each axis.
-/// Outside the grid the nearest boundary value is used.
+/// Periodic axes wrap; along the others the nearest boundary value is used outside the grid.
 #[derive(Clone, Debug)]
 pub struct GridLevelSet<const D: usize> {
     pub origin: Vector<D>,
     pub cell: Real,
     pub dims: [usize; D],
+    pub periodic: [bool; D],
     /// Signed distance at grid points (m).
     pub values: Vec<Real>,
 }
@@ -65,10 +67,18 @@ impl<const D: usize> LevelSet<D> for GridLevelSet<D> {
         let mut base = [0usize; D];
         let mut frac = [0.0; D];
         for a in 0..D {
-            let t = ((x[a] - self.origin[a]) / self.cell - 0.5).clamp(0.0, (self.dims[a] - 1) as Real);
-            let i = (t.floor() as usize).min(self.dims[a].saturating_sub(2));
-            base[a] = i;
-            frac[a] = if self.dims[a] > 1 { t - i as Real } else { 0.0 };
+            let n = self.dims[a];
+            let t = (x[a] - self.origin[a]) / self.cell - 0.5;
+            if self.periodic[a] {
+                let f = t.floor();
+                base[a] = (f as i64).rem_euclid(n as i64) as usize;
+                frac[a] = t - f;
+            } else {
+                let t = t.clamp(0.0, (n - 1) as Real);
+                let i = (t.floor() as usize).min(n.saturating_sub(2));
+                base[a] = i;
+                frac[a] = if n > 1 { t - i as Real } else { 0.0 };
+            }
         }
         let mut sum = 0.0;
         for corner in 0..(1usize << D) {
@@ -77,7 +87,7 @@ impl<const D: usize> LevelSet<D> for GridLevelSet<D> {
             for a in 0..D {
                 if corner >> a & 1 == 1 {
                     weight *= frac[a];
-                    idx[a] = (idx[a] + 1).min(self.dims[a] - 1);
+                    idx[a] = if self.periodic[a] { (idx[a] + 1) % self.dims[a] } else { (idx[a] + 1).min(self.dims[a] - 1) };
                 } else {
                     weight *= 1.0 - frac[a];
                 }
@@ -91,6 +101,75 @@ impl<const D: usize> LevelSet<D> for GridLevelSet<D> {
 
     fn gradient_step(&self) -> Real {
         0.5 * self.cell
+    }
+}
+
+/// The level set the particles see: the sample's geometry placed in the scene domain.
+///
+/// Solid is the sample's solid cut to the sample slab along the flow axis (the buffers
+/// beyond it are pure pore), joined with walls outside the domain along its non-periodic
+/// axes. Built from the standard SDF operations (intersection = max, union = min).
+pub struct SceneGeometry<'a, const D: usize> {
+    pub sample: &'a dyn LevelSet<D>,
+    pub domain: crate::math::Domain<D>,
+    pub flow_axis: usize,
+    /// Extent of the sample along the flow axis (m); equals the domain without buffers.
+    pub sample_range: (Real, Real),
+}
+
+impl<const D: usize> LevelSet<D> for SceneGeometry<'_, D> {
+    fn distance(&self, x: &Vector<D>) -> Real {
+        let x = self.domain.wrap(*x);
+        let a = self.flow_axis;
+        let (s0, s1) = self.sample_range;
+        // Positive in the buffers, negative inside the sample slab.
+        let outside_slab = (s0 - x[a]).max(x[a] - s1);
+        let mut phi = if outside_slab > 0.0 { outside_slab.max(self.sample.distance(&x)) } else { self.sample.distance(&x).max(outside_slab) };
+        for b in 0..D {
+            if !self.domain.periodic[b] {
+                phi = phi.min((x[b] - self.domain.min[b]).min(self.domain.max[b] - x[b]));
+            }
+        }
+        phi
+    }
+
+    fn gradient_step(&self) -> Real {
+        self.sample.gradient_step()
+    }
+}
+
+/// Smooth a gridded signed distance with `passes` of the separable binomial filter
+/// [1 2 1]/4 (variance passes/2 cells^2 per axis). Linear fields are preserved, so flat
+/// walls stay where they are; staircase corners of voxel images are rounded.
+pub fn smooth_grid(values: &mut [Real], dims: &[usize], periodic: &[bool], passes: usize) {
+    use rayon::prelude::*;
+    let n: usize = dims.iter().product();
+    assert_eq!(values.len(), n);
+    let mut tmp = vec![0.0; n];
+    for _ in 0..passes {
+        for a in 0..dims.len() {
+            let stride: usize = dims[..a].iter().product();
+            let len = dims[a];
+            if len < 3 {
+                continue;
+            }
+            let src = &*values;
+            tmp.par_iter_mut().enumerate().for_each(|(i, out)| {
+                let k = (i / stride) % len;
+                let at = |kk: usize| src[i - k * stride + kk * stride];
+                let (lo, hi) = if periodic[a] {
+                    ((k + len - 1) % len, (k + 1) % len)
+                } else if k == 0 || k == len - 1 {
+                    // Ends of a non-periodic axis: filtering a linear continuation changes nothing.
+                    *out = at(k);
+                    return;
+                } else {
+                    (k - 1, k + 1)
+                };
+                *out = 0.25 * at(lo) + 0.5 * at(k) + 0.25 * at(hi);
+            });
+            values.copy_from_slice(&tmp);
+        }
     }
 }
 
@@ -109,7 +188,7 @@ mod tests {
                 values.push((i as Real + 0.5) * cell - 2.3);
             }
         }
-        let ls = GridLevelSet::<2> { origin: Vector::<2>::zeros(), cell, dims, values };
+        let ls = GridLevelSet::<2> { origin: Vector::<2>::zeros(), cell, dims, periodic: [false; 2], values };
         let x = Vector::<2>::new(1.87, 1.1);
         assert!((ls.distance(&x) - (1.87 - 2.3)).abs() < 1e-12);
         let n = ls.normal(&x);

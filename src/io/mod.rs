@@ -1,1 +1,214 @@
-//! (in progress)
+//! Files: the only module that opens them.
+//!
+//! - [`image`]: segmented images (PNG, TIFF pages or stacks, folders of slices, raw volumes,
+//!   HDF5 datasets) read into a [`image::RawImage`], and TIFF/PNG writers for samples and tests.
+//! - [`scene_file`]: the HDF5 scene file of `porekit mesh` (DESIGN.md "Scene file"), and the
+//!   same layout with extra per-particle fields for state and checkpoint files.
+//! - [`vtk`]: ParaView output (`.vtu` point clouds, `.pvd` time series).
+//!
+//! Every writer is atomic: it writes a temporary file next to the target and renames it into
+//! place, so an interrupted run never leaves a file that looks complete ([`atomic_write`]).
+//! Every error names the file and the offending field or value ([`IoError`]).
+
+pub mod image;
+pub mod scene_file;
+pub mod vtk;
+
+use std::path::{Path, PathBuf};
+
+/// Error of any file operation. The message always names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    /// The file could not be opened or read (missing, unreadable, truncated, not decodable).
+    #[error("cannot read {}: {message}", path.display())]
+    Read { path: PathBuf, message: String },
+    /// The file could not be written or renamed into place.
+    #[error("cannot write {}: {message}", path.display())]
+    Write { path: PathBuf, message: String },
+    /// The file was read but its content is not what is expected (wrong format, version,
+    /// shape, type, colour type, size, ...). The message names the field and the value.
+    #[error("{}: {message}", path.display())]
+    Format { path: PathBuf, message: String },
+}
+
+impl IoError {
+    /// A [`IoError::Read`] for `path`.
+    pub fn read(path: impl Into<PathBuf>, message: impl std::fmt::Display) -> Self {
+        IoError::Read {
+            path: path.into(),
+            message: message.to_string(),
+        }
+    }
+
+    /// A [`IoError::Write`] for `path`.
+    pub fn write(path: impl Into<PathBuf>, message: impl std::fmt::Display) -> Self {
+        IoError::Write {
+            path: path.into(),
+            message: message.to_string(),
+        }
+    }
+
+    /// A [`IoError::Format`] for `path`.
+    pub fn format(path: impl Into<PathBuf>, message: impl std::fmt::Display) -> Self {
+        IoError::Format {
+            path: path.into(),
+            message: message.to_string(),
+        }
+    }
+
+    /// The file the error is about.
+    pub fn path(&self) -> &Path {
+        match self {
+            IoError::Read { path, .. }
+            | IoError::Write { path, .. }
+            | IoError::Format { path, .. } => path,
+        }
+    }
+}
+
+/// A root attribute value of an HDF5 output file (units are those of the named quantity).
+#[derive(Clone, Debug, PartialEq)]
+pub enum AttrValue {
+    /// A real number, stored as HDF5 `f64`.
+    F64(f64),
+    /// A count or index, stored as HDF5 `u64`.
+    U64(u64),
+    /// Text, stored as a variable-length UTF-8 string.
+    Str(String),
+}
+
+/// A per-particle field to write, borrowed from the caller, in particle storage order.
+#[derive(Clone, Copy, Debug)]
+pub enum FieldRef<'a> {
+    /// One `f64` per particle (length N).
+    Scalar(&'a [f64]),
+    /// One `D`-vector per particle, flattened (length N×D, components of a particle adjacent).
+    Vector(&'a [f64]),
+    /// One `u8` per particle (length N), e.g. a phase or kind code.
+    U8(&'a [u8]),
+}
+
+impl FieldRef<'_> {
+    /// Number of stored values (N, or N×D for vectors).
+    pub fn len(&self) -> usize {
+        match self {
+            FieldRef::Scalar(v) | FieldRef::Vector(v) => v.len(),
+            FieldRef::U8(v) => v.len(),
+        }
+    }
+
+    /// True when the field holds no values.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Check that the field has the length required for `n` particles in `dim` dimensions.
+    pub(crate) fn check_len(&self, n: usize, dim: usize) -> Result<(), String> {
+        let (expected, what) = match self {
+            FieldRef::Scalar(_) => (n, "scalar"),
+            FieldRef::Vector(_) => (n * dim, "vector"),
+            FieldRef::U8(_) => (n, "u8"),
+        };
+        if self.len() == expected {
+            Ok(())
+        } else {
+            Err(format!(
+                "{what} field has {} values, expected {expected} for {n} particles in {dim}D",
+                self.len()
+            ))
+        }
+    }
+}
+
+/// An owned per-particle field read back from a file (see [`FieldRef`] for the layouts).
+#[derive(Clone, Debug, PartialEq)]
+pub enum FieldData {
+    /// One `f64` per particle (N values).
+    Scalar(Vec<f64>),
+    /// One vector per particle, flattened (N×D values).
+    Vector(Vec<f64>),
+    /// One `u8` per particle (N values).
+    U8(Vec<u8>),
+}
+
+impl FieldData {
+    /// Borrow as a [`FieldRef`] (to pass it on to a writer).
+    pub fn as_field_ref(&self) -> FieldRef<'_> {
+        match self {
+            FieldData::Scalar(v) => FieldRef::Scalar(v),
+            FieldData::Vector(v) => FieldRef::Vector(v),
+            FieldData::U8(v) => FieldRef::U8(v),
+        }
+    }
+}
+
+/// The temporary name used while writing `path`: `<path>.tmp` in the same directory.
+pub fn temp_path(path: &Path) -> PathBuf {
+    let mut name = path.as_os_str().to_owned();
+    name.push(".tmp");
+    PathBuf::from(name)
+}
+
+/// Write `path` atomically: `write` creates the file at the temporary path it is given
+/// ([`temp_path`]), which is then renamed onto `path`. On any error the temporary file is
+/// removed and `path` is left untouched.
+pub fn atomic_write<F>(path: &Path, write: F) -> Result<(), IoError>
+where
+    F: FnOnce(&Path) -> Result<(), IoError>,
+{
+    if path.as_os_str().is_empty() {
+        return Err(IoError::write(path, "empty file name"));
+    }
+    let tmp = temp_path(path);
+    let result = write(&tmp).and_then(|()| {
+        std::fs::rename(&tmp, path).map_err(|e| {
+            IoError::write(
+                path,
+                format!("cannot rename {} into place: {e}", tmp.display()),
+            )
+        })
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Write `bytes` to `path` atomically (for JSON, CSV and other small text outputs).
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    atomic_write(path, |tmp| {
+        std::fs::write(tmp, bytes).map_err(|e| IoError::write(path, e))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_write_renames_and_cleans_up() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.txt");
+        write_bytes_atomic(&path, b"hello").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"hello");
+        assert!(!temp_path(&path).exists());
+
+        let err = atomic_write(&path, |tmp| {
+            std::fs::write(tmp, b"partial").unwrap();
+            Err(IoError::write(&path, "simulated failure"))
+        })
+        .unwrap_err();
+        assert!(err.to_string().contains("out.txt"), "{err}");
+        assert!(!temp_path(&path).exists());
+        assert_eq!(std::fs::read(&path).unwrap(), b"hello");
+    }
+
+    #[test]
+    fn write_into_missing_directory_names_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("no/such/dir/out.txt");
+        let err = write_bytes_atomic(&path, b"x").unwrap_err();
+        assert!(matches!(err, IoError::Write { .. }));
+        assert!(err.to_string().contains("no/such/dir/out.txt"), "{err}");
+    }
+}

@@ -1,1 +1,311 @@
-//! (in progress)
+//! Neighbour search: a cell-linked list with per-axis periodic wrap, and flat CSR
+//! neighbour lists built from it in parallel.
+//!
+//! Lists are built in a fixed order (cells visited in a fixed stencil order, particles in a
+//! cell in index order), so results do not depend on the thread count. Minimum-image
+//! displacements are valid while each periodic edge is at least twice the search radius.
+
+use crate::math::{Domain, Real, Vector};
+use rayon::prelude::*;
+
+/// Particles binned into cells of edge >= the search radius.
+pub struct CellList<const D: usize> {
+    domain: Domain<D>,
+    origin: Vector<D>,
+    cell_edge: Vector<D>,
+    dims: [usize; D],
+    /// `cell_start[c]..cell_start[c + 1]` indexes `sorted` for the particles in cell c.
+    cell_start: Vec<u32>,
+    sorted: Vec<u32>,
+    radius: Real,
+}
+
+/// Why a neighbour search cannot be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum NeighborError {
+    #[error("periodic edge {axis} of length {length} is shorter than twice the interaction range {radius}; enlarge the domain")]
+    PeriodTooShort { axis: char, length: Real, radius: Real },
+}
+
+impl<const D: usize> CellList<D> {
+    /// Bin `positions` for searches up to `radius`. Periodic axes span the domain; other
+    /// axes span the particles' bounding box (walls may lie outside the domain).
+    pub fn new(positions: &[Vector<D>], domain: &Domain<D>, radius: Real) -> Result<Self, NeighborError> {
+        let mut lo = domain.min;
+        let mut hi = domain.max;
+        for a in 0..D {
+            if domain.periodic[a] {
+                let length = domain.max[a] - domain.min[a];
+                if length < 2.0 * radius {
+                    return Err(NeighborError::PeriodTooShort { axis: crate::math::axis_name(a), length, radius });
+                }
+            } else {
+                for p in positions {
+                    lo[a] = lo[a].min(p[a]);
+                    hi[a] = hi[a].max(p[a]);
+                }
+            }
+        }
+        let mut dims = [1usize; D];
+        let mut cell_edge = Vector::<D>::zeros();
+        for a in 0..D {
+            let length = (hi[a] - lo[a]).max(radius);
+            dims[a] = ((length / radius).floor() as usize).max(1);
+            cell_edge[a] = length / dims[a] as Real;
+        }
+        let mut list = Self {
+            domain: *domain,
+            origin: lo,
+            cell_edge,
+            dims,
+            cell_start: Vec::new(),
+            sorted: Vec::new(),
+            radius,
+        };
+        list.bin(positions);
+        Ok(list)
+    }
+
+    /// Cell coordinates of a position (clamped into the grid).
+    #[inline]
+    fn cell_of(&self, x: &Vector<D>) -> [usize; D] {
+        let x = self.domain.wrap(*x);
+        let mut c = [0usize; D];
+        for a in 0..D {
+            let t = ((x[a] - self.origin[a]) / self.cell_edge[a]).floor();
+            c[a] = (t.max(0.0) as usize).min(self.dims[a] - 1);
+        }
+        c
+    }
+
+    #[inline]
+    fn flat(&self, c: [usize; D]) -> usize {
+        let mut f = 0;
+        for a in (0..D).rev() {
+            f = f * self.dims[a] + c[a];
+        }
+        f
+    }
+
+    /// Counting sort of particle indices by cell (stable: index order within a cell).
+    fn bin(&mut self, positions: &[Vector<D>]) {
+        let n_cells: usize = self.dims.iter().product();
+        let cells: Vec<u32> = positions.par_iter().map(|x| self.flat(self.cell_of(x)) as u32).collect();
+        let mut start = vec![0u32; n_cells + 1];
+        for &c in &cells {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..n_cells {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut sorted = vec![0u32; positions.len()];
+        for (i, &c) in cells.iter().enumerate() {
+            sorted[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        self.cell_start = start;
+        self.sorted = sorted;
+    }
+
+    /// Neighbouring cell coordinates along one axis (unique after periodic wrap).
+    fn axis_stencil(&self, a: usize, c: usize) -> ([usize; 3], usize) {
+        let n = self.dims[a];
+        let mut out = [0usize; 3];
+        let mut len = 0;
+        for d in [-1i64, 0, 1] {
+            let mut k = c as i64 + d;
+            if self.domain.periodic[a] {
+                k = k.rem_euclid(n as i64);
+            } else if k < 0 || k >= n as i64 {
+                continue;
+            }
+            let k = k as usize;
+            if !out[..len].contains(&k) {
+                out[len] = k;
+                len += 1;
+            }
+        }
+        (out, len)
+    }
+
+    /// Call `f(j, x_i - x_j (minimum image), r^2)` for every particle j with r < radius of
+    /// the point `x`, in a fixed order. The point itself is reported if it is a particle.
+    #[inline]
+    pub fn for_each_near(&self, positions: &[Vector<D>], x: &Vector<D>, mut f: impl FnMut(usize, Vector<D>, Real)) {
+        let c = self.cell_of(x);
+        let stencils: [([usize; 3], usize); D] = std::array::from_fn(|a| self.axis_stencil(a, c[a]));
+        let r2max = self.radius * self.radius;
+        let total: usize = stencils.iter().map(|s| s.1).product();
+        for combo in 0..total {
+            let mut rest = combo;
+            let mut cell = [0usize; D];
+            for a in 0..D {
+                let (ks, len) = stencils[a];
+                cell[a] = ks[rest % len];
+                rest /= len;
+            }
+            let fc = self.flat(cell);
+            for &j in &self.sorted[self.cell_start[fc] as usize..self.cell_start[fc + 1] as usize] {
+                let j = j as usize;
+                let d = self.domain.min_image(x - positions[j]);
+                let r2 = d.norm_squared();
+                if r2 < r2max {
+                    f(j, d, r2);
+                }
+            }
+        }
+    }
+}
+
+/// Flat (CSR) neighbour lists: the neighbours of query `i` are
+/// `indices[offsets[i]..offsets[i + 1]]`, self excluded, in a fixed order.
+#[derive(Clone, Debug, Default)]
+pub struct NeighborList {
+    pub offsets: Vec<usize>,
+    pub indices: Vec<u32>,
+}
+
+impl NeighborList {
+    /// Neighbours within `radius` of each of the particles `queries` (a range of indices),
+    /// among all `positions`.
+    pub fn build<const D: usize>(
+        positions: &[Vector<D>],
+        queries: std::ops::Range<usize>,
+        domain: &Domain<D>,
+        radius: Real,
+    ) -> Result<Self, NeighborError> {
+        let cells = CellList::new(positions, domain, radius)?;
+        Ok(Self::from_cells(&cells, positions, queries))
+    }
+
+    /// Same, reusing a cell list built over `positions` for at least this radius.
+    pub fn from_cells<const D: usize>(cells: &CellList<D>, positions: &[Vector<D>], queries: std::ops::Range<usize>) -> Self {
+        let offset = queries.start;
+        Self::cross(cells, positions, &positions[queries], Some(offset))
+    }
+
+    /// Neighbours among `targets` (binned in `cells`) of each point in `queries`. With
+    /// `self_offset = Some(k)`, query q is target q + k and is left out of its own list.
+    pub fn cross<const D: usize>(cells: &CellList<D>, targets: &[Vector<D>], queries: &[Vector<D>], self_offset: Option<usize>) -> Self {
+        const CHUNK: usize = 2048;
+        let chunks: Vec<(Vec<u32>, Vec<u32>)> = queries
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(c, chunk)| {
+                let mut counts = Vec::with_capacity(chunk.len());
+                let mut idx = Vec::with_capacity(chunk.len() * 32);
+                for (k, x) in chunk.iter().enumerate() {
+                    let me = self_offset.map(|o| c * CHUNK + k + o);
+                    let before = idx.len();
+                    cells.for_each_near(targets, x, |j, _, _| {
+                        if Some(j) != me {
+                            idx.push(j as u32);
+                        }
+                    });
+                    counts.push((idx.len() - before) as u32);
+                }
+                (counts, idx)
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(queries.len() + 1);
+        offsets.push(0);
+        let mut indices = Vec::with_capacity(chunks.iter().map(|c| c.1.len()).sum());
+        for (counts, idx) in chunks {
+            for c in counts {
+                offsets.push(offsets.last().unwrap() + c as usize);
+            }
+            indices.extend_from_slice(&idx);
+        }
+        Self { offsets, indices }
+    }
+
+    pub fn len(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Neighbours of query `i` (relative to the query range start).
+    #[inline]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.indices[self.offsets[i]..self.offsets[i + 1]]
+    }
+}
+
+/// O(N^2) reference: neighbours within `radius` (self excluded), sorted by index.
+pub fn naive_neighbors<const D: usize>(positions: &[Vector<D>], i: usize, domain: &Domain<D>, radius: Real) -> Vec<u32> {
+    (0..positions.len())
+        .filter(|&j| j != i && domain.min_image(positions[i] - positions[j]).norm_squared() < radius * radius)
+        .map(|j| j as u32)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn random_points<const D: usize>(n: usize, domain: &Domain<D>, seed: u64) -> Vec<Vector<D>> {
+        let mut s = seed;
+        let mut next = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as Real / (1u64 << 53) as Real
+        };
+        (0..n)
+            .map(|_| {
+                let mut x = Vector::<D>::zeros();
+                for a in 0..D {
+                    // Non-periodic axes may have particles outside the box (walls).
+                    let l = domain.max[a] - domain.min[a];
+                    let pad = if domain.periodic[a] { 0.0 } else { 0.2 * l };
+                    x[a] = domain.min[a] - pad + next() * (l + 2.0 * pad);
+                }
+                x
+            })
+            .collect()
+    }
+
+    fn check<const D: usize>(domain: Domain<D>, radius: Real, n: usize) {
+        let pts = random_points(n, &domain, 7);
+        let list = NeighborList::build(&pts, 0..n, &domain, radius).unwrap();
+        for i in 0..n {
+            let mut got = list.of(i).to_vec();
+            got.sort_unstable();
+            assert_eq!(got, naive_neighbors(&pts, i, &domain, radius), "particle {i}");
+        }
+    }
+
+    #[test]
+    fn matches_naive_search_2d_and_3d_with_mixed_periodicity() {
+        let d2 = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::new(10.0, 6.0), [true, false]);
+        check(d2, 1.3, 800);
+        let d3 = Domain::<3>::new(Vector::<3>::zeros(), Vector::<3>::new(5.0, 4.0, 6.0), [true, true, false]);
+        check(d3, 1.1, 1500);
+    }
+
+    #[test]
+    fn periodic_axis_with_two_cells_does_not_double_count() {
+        // Edge 2.5 r: floor gives 2 cells; the stencil must visit each once.
+        let d = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::new(2.5, 8.0), [true, true]);
+        check(d, 1.0, 300);
+    }
+
+    #[test]
+    fn too_short_period_is_an_error() {
+        let d = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::new(1.5, 8.0), [true, true]);
+        assert!(NeighborList::build(&random_points(10, &d, 1), 0..10, &d, 1.0).is_err());
+    }
+
+    #[test]
+    fn independent_of_thread_count() {
+        let d = Domain::<3>::new(Vector::<3>::zeros(), Vector::<3>::new(6.0, 6.0, 6.0), [true, true, true]);
+        let pts = random_points(5000, &d, 3);
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let a = one.install(|| NeighborList::build(&pts, 0..5000, &d, 1.0).unwrap());
+        let b = NeighborList::build(&pts, 0..5000, &d, 1.0).unwrap();
+        assert_eq!(a.offsets, b.offsets);
+        assert_eq!(a.indices, b.indices);
+    }
+}

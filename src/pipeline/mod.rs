@@ -1,1 +1,32 @@
-//! (in progress)
+//! Stage drivers: read inputs -> build -> run numerics -> write outputs. The only code
+//! that touches both `io` and the numerics.
+
+pub mod info;
+pub mod mesh;
+
+/// The numerics failed (instability); maps to exit code 2. The message names the step,
+/// the cause and where the last good state was written.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct NumericsFailure(pub String);
+
+/// Exit code for an error: 2 for numerical failure, 1 for everything else (bad input).
+pub fn exit_code(err: &anyhow::Error) -> u8 {
+    if err.chain().any(|e| e.downcast_ref::<NumericsFailure>().is_some()) {
+        2
+    } else {
+        1
+    }
+}
+
+/// Run `f` with the dimension `dim` as a const generic.
+#[macro_export]
+macro_rules! with_dim {
+    ($dim:expr, $f:ident ( $($arg:expr),* )) => {
+        match $dim {
+            2 => $f::<2>($($arg),*),
+            3 => $f::<3>($($arg),*),
+            d => anyhow::bail!("dimension must be 2 or 3, got {d}"),
+        }
+    };
+}

@@ -1,0 +1,232 @@
+//! `porekit mesh` arguments. Every flag has a config-file key of the same name
+//! (`--voxel-size` <-> `voxel-size = ...`); flags override the file.
+
+use crate::kernel::KernelKind;
+use crate::math::parse_axis;
+use crate::pipeline::mesh::{Input, Lateral, MeshSettings};
+use anyhow::{bail, Context};
+use clap::Args;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+#[derive(Args, Debug, Default, Clone, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+#[command(group = clap::ArgGroup::new("input").args(["image", "packing", "config"]).required(true).multiple(true))]
+pub struct MeshArgs {
+    /// Segmented image: PNG/TIFF (2D), multi-page TIFF, folder of numbered slices,
+    /// raw file (with --dims, --dtype) or HDF5 dataset `file.h5:/path` (3D).
+    #[arg(long)]
+    pub image: Option<PathBuf>,
+    /// Generated grain packing (TOML).
+    #[arg(long)]
+    pub packing: Option<PathBuf>,
+    /// TOML file whose keys are these flags' names.
+    #[arg(long)]
+    #[serde(skip)]
+    pub config: Option<PathBuf>,
+    /// Output scene (HDF5).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Also write the scene as VTU for ParaView.
+    #[arg(long)]
+    pub vtk: Option<PathBuf>,
+    /// Voxel edge length (m); required for images.
+    #[arg(long)]
+    pub voxel_size: Option<f64>,
+    /// Grey value that is solid (repeatable). Default: every nonzero value is solid.
+    #[arg(long = "solid-value")]
+    #[serde(default)]
+    pub solid_value: Vec<u16>,
+    /// Crop in voxels: x0:x1,y0:y1[,z0:z1] (half-open).
+    #[arg(long)]
+    pub crop: Option<String>,
+    /// Raw image dimensions X,Y[,Z].
+    #[arg(long)]
+    pub dims: Option<String>,
+    /// Raw sample type: u8 or u16.
+    #[arg(long)]
+    pub dtype: Option<String>,
+    /// Particles per voxel (spacing = voxel / K^(1/dim)); default 1.
+    #[arg(long)]
+    pub particles_per_voxel: Option<f64>,
+    /// Walls outside the image on the lateral axes, or periodic lateral axes; default walls.
+    #[arg(long)]
+    pub lateral: Option<String>,
+    /// Flow axis x|y|z; default x.
+    #[arg(long)]
+    pub flow_axis: Option<String>,
+    /// Pure-fluid layers added at both flow-axis ends; default kernel reach for images, 0 for packings.
+    #[arg(long)]
+    pub buffer: Option<usize>,
+    /// Smoothing kernel: wendland-c2 (default), quintic, cubic.
+    #[arg(long)]
+    pub kernel: Option<String>,
+    /// Smoothing length over particle spacing; default 1.3 (Wendland C2, cubic), 1.0 (quintic).
+    #[arg(long)]
+    pub smoothing_ratio: Option<f64>,
+    /// Passes of a binomial filter applied to the image's signed distance (rounds staircases); default 2.
+    #[arg(long)]
+    pub smooth: Option<usize>,
+    /// Relaxation iteration cap; default 200 (0 disables relaxation).
+    #[arg(long)]
+    pub relax_iterations: Option<usize>,
+    /// Relaxation stops when the RMS particle step falls below this many spacings; default 1e-3.
+    #[arg(long)]
+    pub relax_tolerance: Option<f64>,
+}
+
+impl MeshArgs {
+    /// Merge the config file (if any) under the flags and validate into settings.
+    pub fn resolve(&self) -> anyhow::Result<MeshSettings> {
+        let mut a = self.clone();
+        if let Some(cfg) = &self.config {
+            let text = std::fs::read_to_string(cfg).with_context(|| format!("cannot read config file {}", cfg.display()))?;
+            let file: MeshArgs = toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
+            a = a.or(file);
+        }
+        let output = a.output.clone().context("no output file: give -o scene.h5 (or `output` in the config file)")?;
+        let input = match (&a.image, &a.packing) {
+            (Some(_), Some(_)) => bail!("give either --image or --packing, not both"),
+            (None, None) => bail!("no input: give --image PATH or --packing FILE.toml"),
+            (None, Some(p)) => Input::Packing(p.clone()),
+            (Some(path), None) => {
+                let voxel_size = a.voxel_size.context("--voxel-size (m) is required for image input")?;
+                if !(voxel_size.is_finite() && voxel_size > 0.0) {
+                    bail!("--voxel-size must be a positive length in metres, got {voxel_size}");
+                }
+                let raw = match (&a.dims, &a.dtype) {
+                    (Some(d), t) => Some((parse_list(d, "--dims")?, parse_dtype(t.as_deref().unwrap_or("u8"))?)),
+                    (None, Some(_)) => bail!("--dtype needs --dims (raw images only)"),
+                    (None, None) => None,
+                };
+                let crop = a.crop.as_deref().map(parse_crop).transpose()?;
+                let ppv = a.particles_per_voxel.unwrap_or(1.0);
+                if !(ppv.is_finite() && ppv > 0.0) {
+                    bail!("--particles-per-voxel must be positive, got {ppv}");
+                }
+                Input::Image { path: path.clone(), raw, voxel_size, solid_values: a.solid_value.clone(), crop, particles_per_voxel: ppv }
+            }
+        };
+        let lateral = match a.lateral.as_deref().unwrap_or("walls") {
+            "walls" => Lateral::Walls,
+            "periodic" => Lateral::Periodic,
+            other => bail!("--lateral must be walls or periodic, got {other:?}"),
+        };
+        let kernel = match &a.kernel {
+            None => KernelKind::WendlandC2,
+            Some(k) => KernelKind::parse(k).with_context(|| format!("--kernel must be wendland-c2, quintic or cubic, got {k:?}"))?,
+        };
+        let smoothing_ratio = a.smoothing_ratio.unwrap_or(if kernel == KernelKind::Quintic { 1.0 } else { 1.3 });
+        if !(smoothing_ratio > 0.5 && smoothing_ratio <= 3.0) {
+            bail!("--smoothing-ratio must lie in (0.5, 3], got {smoothing_ratio}");
+        }
+        let flow_axis = a.flow_axis.clone().unwrap_or_else(|| "x".into());
+        let relax_tolerance = a.relax_tolerance.unwrap_or(1e-3);
+        if !(relax_tolerance > 0.0 && relax_tolerance < 1.0) {
+            bail!("--relax-tolerance must lie in (0, 1), got {relax_tolerance}");
+        }
+        Ok(MeshSettings {
+            input,
+            output,
+            vtk: a.vtk.clone(),
+            lateral,
+            flow_axis,
+            buffer: a.buffer,
+            kernel,
+            smoothing_ratio,
+            smooth_passes: a.smooth.unwrap_or(2),
+            relax_iterations: a.relax_iterations.unwrap_or(200),
+            relax_tolerance,
+            source: toml::to_string(&a).unwrap_or_default(),
+        })
+    }
+
+    /// Fill every unset field from `other`.
+    fn or(self, other: MeshArgs) -> MeshArgs {
+        MeshArgs {
+            image: self.image.or(other.image),
+            packing: self.packing.or(other.packing),
+            config: self.config,
+            output: self.output.or(other.output),
+            vtk: self.vtk.or(other.vtk),
+            voxel_size: self.voxel_size.or(other.voxel_size),
+            solid_value: if self.solid_value.is_empty() { other.solid_value } else { self.solid_value },
+            crop: self.crop.or(other.crop),
+            dims: self.dims.or(other.dims),
+            dtype: self.dtype.or(other.dtype),
+            particles_per_voxel: self.particles_per_voxel.or(other.particles_per_voxel),
+            lateral: self.lateral.or(other.lateral),
+            flow_axis: self.flow_axis.or(other.flow_axis),
+            buffer: self.buffer.or(other.buffer),
+            kernel: self.kernel.or(other.kernel),
+            smoothing_ratio: self.smoothing_ratio.or(other.smoothing_ratio),
+            smooth: self.smooth.or(other.smooth),
+            relax_iterations: self.relax_iterations.or(other.relax_iterations),
+            relax_tolerance: self.relax_tolerance.or(other.relax_tolerance),
+        }
+    }
+}
+
+/// Check a flow axis name against the dimension (used once the dimension is known).
+pub fn flow_axis_index(text: &str, dim: usize) -> anyhow::Result<usize> {
+    parse_axis(text, dim).with_context(|| format!("--flow-axis must be one of x, y{} for a {dim}D input, got {text:?}", if dim == 3 { ", z" } else { "" }))
+}
+
+fn parse_list(text: &str, flag: &str) -> anyhow::Result<Vec<usize>> {
+    let v: Result<Vec<usize>, _> = text.split(',').map(|s| s.trim().parse::<usize>()).collect();
+    let v = v.map_err(|_| anyhow::anyhow!("{flag} must be comma-separated positive integers, got {text:?}"))?;
+    if !(2..=3).contains(&v.len()) || v.contains(&0) {
+        bail!("{flag} needs 2 or 3 positive sizes, got {text:?}");
+    }
+    Ok(v)
+}
+
+fn parse_dtype(text: &str) -> anyhow::Result<crate::io::image::RawDtype> {
+    match text {
+        "u8" => Ok(crate::io::image::RawDtype::U8),
+        "u16" => Ok(crate::io::image::RawDtype::U16),
+        other => bail!("--dtype must be u8 or u16, got {other:?}"),
+    }
+}
+
+/// `x0:x1,y0:y1[,z0:z1]` -> half-open voxel ranges.
+fn parse_crop(text: &str) -> anyhow::Result<Vec<(usize, usize)>> {
+    let bad = || anyhow::anyhow!("--crop must look like x0:x1,y0:y1[,z0:z1] with x0 < x1, got {text:?}");
+    let ranges = text
+        .split(',')
+        .map(|part| {
+            let (a, b) = part.split_once(':').ok_or_else(bad)?;
+            let (a, b): (usize, usize) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+            if a >= b {
+                return Err(bad());
+            }
+            Ok((a, b))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    if !(2..=3).contains(&ranges.len()) {
+        return Err(bad());
+    }
+    Ok(ranges)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crop_parsing() {
+        assert_eq!(parse_crop("0:10,5:7").unwrap(), vec![(0, 10), (5, 7)]);
+        assert!(parse_crop("3:1,0:2").is_err());
+        assert!(parse_crop("0:1").is_err());
+    }
+
+    #[test]
+    fn flags_override_config_keys() {
+        let flags = MeshArgs { voxel_size: Some(2.0), ..Default::default() };
+        let file: MeshArgs = toml::from_str("voxel-size = 1.0\nimage = \"a.png\"\noutput = \"o.h5\"").unwrap();
+        let merged = flags.or(file);
+        assert_eq!(merged.voxel_size, Some(2.0));
+        assert_eq!(merged.image.as_deref(), Some(std::path::Path::new("a.png")));
+        assert!(toml::from_str::<MeshArgs>("voxel-sise = 1.0").is_err());
+    }
+}

@@ -1,0 +1,76 @@
+//! SPH terms in the particle-number-density form (Tartakovsky & Meakin; seeds 000/002):
+//! `rho_i = m n_i`, `n_i = sum_j W_ij`. One file per term; each is a gather loop that
+//! writes only its own particle's slot.
+
+pub mod density;
+pub mod eos;
+pub mod momentum;
+pub mod wall;
+
+use crate::kernel::{Kernel, KernelKind};
+use crate::math::Real;
+
+/// Rest number density of a perfect square/cubic lattice of spacing `dx` (1/m^D): the
+/// discrete kernel sum, self included (1 % above 1/dx^D for Wendland C2 at h = 1.3 dx,
+/// VALIDATION N1). Used as the EOS reference so a lattice start is at rest.
+pub fn lattice_number_density(kind: KernelKind, h: Real, dx: Real, dim: usize) -> Real {
+    let k = Kernel::new(kind, h, dim);
+    let m = (k.support / dx).ceil() as i64;
+    let mut sum = 0.0;
+    for i in -m..=m {
+        for j in -m..=m {
+            let zs = if dim == 3 { -m..=m } else { 0..=0 };
+            for l in zs {
+                let r = dx * ((i * i + j * j + l * l) as Real).sqrt();
+                sum += k.w(r);
+            }
+        }
+    }
+    sum
+}
+
+/// Lattice consistency of the Morris viscous operator: the discrete Laplacian of `y^2/2` on a
+/// perfect lattice with `V_j = 1/n0` (exactly 1 for an exact operator). For Wendland C2 at
+/// h = 1.3 dx it is 0.953 (truncation of the kernel sum plus the `eta^2 = 0.01 h^2`
+/// regulariser), which would make the fluid 4.7 % too mobile; the viscous term divides by it.
+pub fn lattice_laplacian_factor(kind: KernelKind, h: Real, dx: Real, dim: usize) -> Real {
+    let k = Kernel::new(kind, h, dim);
+    let n0 = lattice_number_density(kind, h, dx, dim);
+    let eta2 = 0.01 * h * h;
+    let m = (k.support / dx).ceil() as i64;
+    let mut sum = 0.0;
+    for i in -m..=m {
+        for j in -m..=m {
+            let zs = if dim == 3 { -m..=m } else { 0..=0 };
+            for l in zs {
+                let r = dx * ((i * i + j * j + l * l) as Real).sqrt();
+                if r > 0.0 {
+                    let y = j as Real * dx;
+                    sum -= y * y * k.dw_dr(r) * r / (r * r + eta2);
+                }
+            }
+        }
+    }
+    sum / n0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lattice_density_matches_table() {
+        // VALIDATION N1: Wendland C2 2D at h/dx = 1.3 sums to 1.0105 / dx^2.
+        let n = lattice_number_density(KernelKind::WendlandC2, 0.65, 0.5, 2);
+        assert!((n * 0.25 - 1.0105).abs() < 1e-4, "{}", n * 0.25);
+    }
+
+    #[test]
+    fn laplacian_factor_is_near_one_and_scale_free() {
+        let a = lattice_laplacian_factor(KernelKind::WendlandC2, 1.3, 1.0, 2);
+        let b = lattice_laplacian_factor(KernelKind::WendlandC2, 0.65, 0.5, 2);
+        assert!((a - 0.9527).abs() < 1e-3 && (a - b).abs() < 1e-12, "{a} {b}");
+        let q = lattice_laplacian_factor(KernelKind::Quintic, 1.0, 1.0, 3);
+        assert!((q - 1.0).abs() < 0.02, "{q}");
+    }
+}

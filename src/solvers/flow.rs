@@ -1,0 +1,319 @@
+//! Single-phase, body-force-driven weakly compressible SPH to steady state.
+//!
+//! One step (kick-drift-kick, one force evaluation): `v += dt/2 a`, `x += dt v`, then
+//! number density, EOS pressure, wall extrapolation and accelerations at the new positions,
+//! `v += dt/2 a`. Wall particles are frozen; the only work on them is the extrapolation.
+//! Neighbour lists (radius = support + skin) are rebuilt only after the fastest particle
+//! could have moved half the skin. No surface-tension or two-phase work happens here.
+
+use crate::kernel::Kernel;
+use crate::math::{Domain, Real, Vector};
+use crate::neighbors::{CellList, NeighborError, NeighborList};
+use crate::physics::eos::LinearEos;
+use crate::physics::momentum::{accelerations, Fields};
+use crate::physics::wall::{extrapolate, WallState};
+use crate::physics::{density::number_density, lattice_laplacian_factor, lattice_number_density};
+use crate::scene::Scene;
+
+/// Physical and numerical parameters of a flow run (SI).
+#[derive(Clone, Debug)]
+pub struct FlowParams<const D: usize> {
+    /// Rest density rho0 (kg/m^3; kg/m^2 in 2D).
+    pub density: Real,
+    /// Dynamic viscosity mu (Pa s).
+    pub viscosity: Real,
+    /// Body acceleration g driving the flow (m/s^2).
+    pub body_acceleration: Vector<D>,
+    /// Sound speed (m/s).
+    pub sound_speed: Real,
+    /// Background pressure (Pa).
+    pub background_pressure: Real,
+    /// Neighbour-list skin (m).
+    pub skin: Real,
+    /// Largest tolerated relative number-density error before the run is declared unstable.
+    pub density_error_limit: Real,
+}
+
+impl<const D: usize> FlowParams<D> {
+    pub fn kinematic_viscosity(&self) -> Real {
+        self.viscosity / self.density
+    }
+}
+
+/// Why a step could not be taken.
+#[derive(Debug, thiserror::Error)]
+pub enum Instability {
+    #[error("non-finite velocity at fluid particle {particle}")]
+    NonFinite { particle: usize },
+    #[error("relative number-density error {error:.3} above the limit {limit} at fluid particle {particle}")]
+    Density { particle: usize, error: Real, limit: Real },
+    #[error("fluid particle {particle} came within {distance:.3} spacings of wall particle {wall} (wall penetration)")]
+    Penetration { particle: usize, wall: usize, distance: Real },
+    #[error(transparent)]
+    Neighbor(#[from] NeighborError),
+}
+
+/// The state of a flow run and the work arrays of its steps.
+pub struct FlowSolver<const D: usize> {
+    pub params: FlowParams<D>,
+    pub kernel: Kernel,
+    pub domain: Domain<D>,
+    pub spacing: Real,
+    pub eos: LinearEos,
+    laplacian_factor: Real,
+    /// Fluid then wall positions (m).
+    pub positions: Vec<Vector<D>>,
+    pub n_fluid: usize,
+    /// Fluid velocities, then extrapolated wall velocities (m/s).
+    pub velocity: Vec<Vector<D>>,
+    /// Number densities, fluid then wall (1/m^D).
+    pub number_density: Vec<Real>,
+    /// Pressures, fluid then wall (Pa).
+    pub pressure: Vec<Real>,
+    accel: Vec<Vector<D>>,
+    fluid_neighbors: NeighborList,
+    wall_neighbors: NeighborList,
+    /// Distance the fastest particle may have covered since the last neighbour build (m).
+    travelled: Real,
+    pub time: Real,
+    pub steps: usize,
+    pub neighbor_builds: usize,
+}
+
+impl<const D: usize> FlowSolver<D> {
+    pub fn new(scene: &Scene<D>, params: FlowParams<D>) -> Result<Self, Instability> {
+        let kernel = Kernel::new(scene.kernel, scene.smoothing_length, D);
+        let n0 = lattice_number_density(scene.kernel, scene.smoothing_length, scene.spacing, D);
+        let eos = LinearEos { sound_speed: params.sound_speed, mass: params.density / n0, rest_number_density: n0, background: params.background_pressure };
+        let p = &scene.particles;
+        let n = p.len();
+        let mut solver = Self {
+            kernel,
+            domain: scene.domain,
+            spacing: scene.spacing,
+            eos,
+            laplacian_factor: lattice_laplacian_factor(scene.kernel, scene.smoothing_length, scene.spacing, D),
+            positions: p.positions.iter().map(|x| scene.domain.wrap(*x)).collect(),
+            n_fluid: p.n_fluid,
+            velocity: vec![Vector::<D>::zeros(); n],
+            number_density: vec![n0; n],
+            pressure: vec![params.background_pressure; n],
+            accel: vec![Vector::<D>::zeros(); p.n_fluid],
+            fluid_neighbors: NeighborList::default(),
+            wall_neighbors: NeighborList::default(),
+            travelled: 0.0,
+            time: 0.0,
+            steps: 0,
+            neighbor_builds: 0,
+            params,
+        };
+        solver.rebuild_neighbors()?;
+        solver.compute_accelerations();
+        Ok(solver)
+    }
+
+    fn rebuild_neighbors(&mut self) -> Result<(), NeighborError> {
+        let radius = self.kernel.support + self.params.skin;
+        let all = CellList::new(&self.positions, &self.domain, radius)?;
+        self.fluid_neighbors = NeighborList::from_cells(&all, &self.positions, 0..self.n_fluid);
+        let fluid = &self.positions[..self.n_fluid];
+        let fluid_cells = CellList::new(fluid, &self.domain, radius)?;
+        self.wall_neighbors = NeighborList::cross(&fluid_cells, fluid, &self.positions[self.n_fluid..], None);
+        self.travelled = 0.0;
+        self.neighbor_builds += 1;
+        Ok(())
+    }
+
+    /// Density, pressure, wall extrapolation and fluid accelerations at the current state.
+    fn compute_accelerations(&mut self) {
+        let nf = self.n_fluid;
+        number_density(&mut self.number_density[..nf], &self.positions, &self.fluid_neighbors, &self.kernel, &self.domain);
+        let eos = self.eos;
+        for (p, &n) in self.pressure[..nf].iter_mut().zip(&self.number_density[..nf]) {
+            *p = eos.pressure(n);
+        }
+        let (fv, wv) = self.velocity.split_at_mut(nf);
+        let (fp, wp) = self.pressure.split_at_mut(nf);
+        let (fnd, wnd) = self.number_density.split_at_mut(nf);
+        extrapolate(
+            WallState { pressure: wp, number_density: wnd, velocity: wv },
+            &self.positions,
+            nf,
+            fv,
+            fp,
+            fnd,
+            &self.wall_neighbors,
+            &self.kernel,
+            &self.domain,
+            &eos,
+            &self.params.body_acceleration,
+        );
+        let fields = Fields { positions: &self.positions, velocity: &self.velocity, pressure: &self.pressure, number_density: &self.number_density };
+        accelerations(&mut self.accel, &fields, &self.fluid_neighbors, &self.kernel, &self.domain, eos.mass, self.params.viscosity, self.laplacian_factor, &self.params.body_acceleration);
+    }
+
+    /// Largest fluid speed (m/s).
+    pub fn max_speed(&self) -> Real {
+        self.velocity[..self.n_fluid].iter().map(|v| v.norm_squared()).fold(0.0, Real::max).sqrt()
+    }
+
+    /// Stable time step: acoustic CFL, viscous and body-force limits (N2).
+    pub fn stable_dt(&self) -> Real {
+        let h = self.kernel.h;
+        let nu = self.params.kinematic_viscosity();
+        let g = self.params.body_acceleration.norm();
+        let mut dt = (0.25 * h / (self.eos.sound_speed + self.max_speed())).min(0.125 * h * h / nu);
+        if g > 0.0 {
+            dt = dt.min(0.25 * (h / g).sqrt());
+        }
+        dt
+    }
+
+    /// Advance one step of length `dt`.
+    pub fn step(&mut self, dt: Real) -> Result<(), Instability> {
+        let nf = self.n_fluid;
+        let half = 0.5 * dt;
+        let mut vmax2: Real = 0.0;
+        for i in 0..nf {
+            self.velocity[i] += half * self.accel[i];
+            let v = self.velocity[i];
+            vmax2 = vmax2.max(v.norm_squared());
+            self.positions[i] = self.domain.wrap(self.positions[i] + dt * v);
+        }
+        self.travelled += vmax2.sqrt() * dt;
+        if 2.0 * self.travelled > self.params.skin {
+            self.rebuild_neighbors()?;
+        }
+        self.compute_accelerations();
+        for i in 0..nf {
+            self.velocity[i] += half * self.accel[i];
+        }
+        self.time += dt;
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// Advance to time `t_end`, clipping the last step to land on it.
+    pub fn advance_to(&mut self, t_end: Real) -> Result<(), Instability> {
+        while self.time < t_end * (1.0 - 1e-12) {
+            let dt = self.stable_dt().min(t_end - self.time);
+            self.step(dt)?;
+        }
+        Ok(())
+    }
+
+    /// Superficial (Darcy) velocity: `sum_fluid V_i v_i` over the domain volume (m/s), with
+    /// the particle volume `V_i = spacing^D` (so the fluid volume matches the porosity; `1/n_i`
+    /// would undercount it by the kernel's lattice-sum excess, 1 % for Wendland C2).
+    pub fn darcy_velocity(&self) -> Vector<D> {
+        let sum: Vector<D> = self.velocity[..self.n_fluid].iter().sum();
+        sum * self.spacing.powi(D as i32) / self.domain.volume()
+    }
+
+    /// Kinetic energy of the fluid (J; J/m in 2D).
+    pub fn kinetic_energy(&self) -> Real {
+        0.5 * self.eos.mass * self.velocity[..self.n_fluid].iter().map(|v| v.norm_squared()).sum::<Real>()
+    }
+
+    /// Max relative number-density error |n/n0 - 1| over the fluid.
+    pub fn max_density_error(&self) -> (usize, Real) {
+        let n0 = self.eos.rest_number_density;
+        self.number_density[..self.n_fluid].iter().enumerate().map(|(i, n)| (i, (n / n0 - 1.0).abs())).fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a })
+    }
+
+    /// Check for non-finite values, density blow-up and wall penetration.
+    pub fn check(&self) -> Result<(), Instability> {
+        if let Some(i) = self.velocity[..self.n_fluid].iter().position(|v| !v.iter().all(|c| c.is_finite())) {
+            return Err(Instability::NonFinite { particle: i });
+        }
+        let (i, e) = self.max_density_error();
+        if !(e <= self.params.density_error_limit) {
+            return Err(Instability::Density { particle: i, error: e, limit: self.params.density_error_limit });
+        }
+        let min_gap = 0.25 * self.spacing;
+        for w in 0..self.positions.len() - self.n_fluid {
+            let xw = self.positions[self.n_fluid + w];
+            for &f in self.wall_neighbors.of(w) {
+                let r = self.domain.min_image(xw - self.positions[f as usize]).norm();
+                if r < min_gap {
+                    return Err(Instability::Penetration { particle: f as usize, wall: w, distance: r / self.spacing });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// When to stop a run.
+#[derive(Clone, Debug)]
+pub struct SteadyControl {
+    /// Relative change of the flow rate over one window below which the flow is steady.
+    pub tolerance: Real,
+    /// Window length (s): a fraction of the viscous pore time.
+    pub window: Real,
+    /// Step cap.
+    pub max_steps: usize,
+    /// Flow axis.
+    pub axis: usize,
+    /// Samples per window.
+    pub samples_per_window: usize,
+}
+
+/// One row of the run history.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Sample {
+    pub step: usize,
+    pub time: Real,
+    /// Darcy velocity along the flow axis (m/s).
+    pub darcy_velocity: Real,
+    pub kinetic_energy: Real,
+    pub max_density_error: Real,
+}
+
+pub struct SteadyOutcome {
+    pub converged: bool,
+    pub samples: Vec<Sample>,
+}
+
+impl<const D: usize> FlowSolver<D> {
+    fn sample(&self, axis: usize) -> Sample {
+        Sample {
+            step: self.steps,
+            time: self.time,
+            darcy_velocity: self.darcy_velocity()[axis],
+            kinetic_energy: self.kinetic_energy(),
+            max_density_error: self.max_density_error().1,
+        }
+    }
+
+    /// Run until the Darcy velocity changes less than `tolerance` (relative) over a window,
+    /// or `max_steps`. `on_sample` sees each checked sample (for progress and snapshots of
+    /// the last good state). Stops at steady state: no steps after it.
+    pub fn run_to_steady(&mut self, ctl: &SteadyControl, mut on_sample: impl FnMut(&Self, &Sample)) -> Result<SteadyOutcome, Instability> {
+        let interval = ctl.window / ctl.samples_per_window as Real;
+        let mut samples = vec![self.sample(ctl.axis)];
+        on_sample(self, &samples[0]);
+        loop {
+            let t_next = self.time + interval;
+            while self.time < t_next * (1.0 - 1e-12) && self.steps < ctl.max_steps {
+                let dt = self.stable_dt().min(t_next - self.time);
+                self.step(dt)?;
+            }
+            self.check()?;
+            let s = self.sample(ctl.axis);
+            on_sample(self, &s);
+            samples.push(s);
+            let n = samples.len();
+            if n > ctl.samples_per_window {
+                let now = samples[n - 1].darcy_velocity;
+                let before = samples[n - 1 - ctl.samples_per_window].darcy_velocity;
+                if now != 0.0 && ((now - before) / now).abs() < ctl.tolerance {
+                    return Ok(SteadyOutcome { converged: true, samples });
+                }
+            }
+            if self.steps >= ctl.max_steps {
+                return Ok(SteadyOutcome { converged: false, samples });
+            }
+        }
+    }
+}

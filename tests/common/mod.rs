@@ -1,0 +1,15 @@
+//! Helpers shared by the validation tests: analytic scenes built without files.
+#![allow(dead_code)]
+
+use porekit::geometry::primitives::Slit;
+use porekit::kernel::{Kernel, KernelKind};
+use porekit::math::{Domain, Real, Vector};
+use porekit::mesh::{build_scene, MeshParams, RelaxParams};
+use porekit::scene::Scene;
+
+/// 2D slit of aperture `b` along y (walls outside), periodic length `length` along x.
+pub fn slit_scene_2d(b: Real, dx: Real, length: Real, kernel: KernelKind, ratio: Real) -> Scene<2> {
+    let domain = Domain::new(Vector::<2>::zeros(), Vector::<2>::new(length, b), [true, false]);
+    let params = MeshParams { domain, spacing: dx, kernel: Kernel::new(kernel, ratio * dx, 2), flow_axis: 0, relax: RelaxParams::default() };
+    build_scene(&Slit { axis: 1, lo: 0.0, hi: b }, &params, 1.0, None, 0, "slit".into()).unwrap().0
+}
