@@ -55,12 +55,17 @@ impl<const D: usize> Domain<D> {
 
     /// Minimum-image displacement: shortest periodic image of `d` (valid while every periodic
     /// edge is at least twice the interaction range).
-    #[inline]
+    /// Assumes `d` spans at most one period (both points inside the box).
+    #[inline(always)]
     pub fn min_image(&self, mut d: Vector<D>) -> Vector<D> {
         for a in 0..D {
             if self.periodic[a] {
                 let l = self.max[a] - self.min[a];
-                d[a] -= l * (d[a] / l).round();
+                if d[a] > 0.5 * l {
+                    d[a] -= l;
+                } else if d[a] < -0.5 * l {
+                    d[a] += l;
+                }
             }
         }
         d

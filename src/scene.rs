@@ -43,9 +43,10 @@ pub struct MeshReport {
     pub relaxation_residual: Real,
     /// std/mean of the kernel number density of fluid particles near walls.
     pub wall_number_density_spread: Real,
-    /// Max |distance| of the first solid layer from the zero level set, in spacings,
-    /// measured from the ideal half spacing.
+    /// First solid layer (solid within one spacing of the zero level set): max and mean of
+    /// |depth - spacing/2|, in spacings (0 when the layer sits exactly half a spacing deep).
     pub first_layer_max_offset: Real,
+    pub first_layer_mean_offset: Real,
     pub solid_dropped: usize,
     pub fluid_removed_unconnected: usize,
     /// Pore volume removed as unconnected (m^D).

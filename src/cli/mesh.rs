@@ -64,13 +64,14 @@ pub struct MeshArgs {
     /// Smoothing length over particle spacing; default 1.3 (Wendland C2, cubic), 1.0 (quintic).
     #[arg(long)]
     pub smoothing_ratio: Option<f64>,
-    /// Passes of a binomial filter applied to the image's signed distance (rounds staircases); default 2.
+    /// Passes of a binomial filter applied to the image's signed distance: rounds staircases
+    /// but shrinks convex grains by about passes/(2 R) voxels; default 0.
     #[arg(long)]
     pub smooth: Option<usize>,
     /// Relaxation iteration cap; default 200 (0 disables relaxation).
     #[arg(long)]
     pub relax_iterations: Option<usize>,
-    /// Relaxation stops when the RMS particle step falls below this many spacings; default 1e-3.
+    /// Relaxation stops when the RMS particle step falls below this many spacings; default 2e-3.
     #[arg(long)]
     pub relax_tolerance: Option<f64>,
 }
@@ -121,7 +122,7 @@ impl MeshArgs {
             bail!("--smoothing-ratio must lie in (0.5, 3], got {smoothing_ratio}");
         }
         let flow_axis = a.flow_axis.clone().unwrap_or_else(|| "x".into());
-        let relax_tolerance = a.relax_tolerance.unwrap_or(1e-3);
+        let relax_tolerance = a.relax_tolerance.unwrap_or(2e-3);
         if !(relax_tolerance > 0.0 && relax_tolerance < 1.0) {
             bail!("--relax-tolerance must lie in (0, 1), got {relax_tolerance}");
         }
@@ -134,7 +135,7 @@ impl MeshArgs {
             buffer: a.buffer,
             kernel,
             smoothing_ratio,
-            smooth_passes: a.smooth.unwrap_or(2),
+            smooth_passes: a.smooth.unwrap_or(0),
             relax_iterations: a.relax_iterations.unwrap_or(200),
             relax_tolerance,
             source: toml::to_string(&a).unwrap_or_default(),

@@ -12,9 +12,9 @@ pub trait LevelSet<const D: usize>: Sync {
     /// Signed distance to the solid surface at `x` (m).
     fn distance(&self, x: &Vector<D>) -> Real;
 
-    /// Unit normal pointing from solid into pore (gradient direction of the distance).
-    /// The default differentiates `distance` numerically with step `self.gradient_step()`.
-    fn normal(&self, x: &Vector<D>) -> Vector<D> {
+    /// Gradient of the distance (|grad| = 1 away from ridges of the distance field, less on
+    /// them). The default uses central differences with step `self.gradient_step()`.
+    fn gradient(&self, x: &Vector<D>) -> Vector<D> {
         let e = self.gradient_step();
         let mut g = Vector::<D>::zeros();
         for a in 0..D {
@@ -22,8 +22,14 @@ pub trait LevelSet<const D: usize>: Sync {
             let mut m = *x;
             p[a] += e;
             m[a] -= e;
-            g[a] = self.distance(&p) - self.distance(&m);
+            g[a] = (self.distance(&p) - self.distance(&m)) / (2.0 * e);
         }
+        g
+    }
+
+    /// Unit normal pointing from solid into pore (zero where the gradient vanishes).
+    fn normal(&self, x: &Vector<D>) -> Vector<D> {
+        let g = self.gradient(x);
         let n = g.norm();
         if n > 0.0 {
             g / n

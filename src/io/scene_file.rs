@@ -47,6 +47,7 @@ const CORE_ATTRS: &[&str] = &[
     "relaxation_residual",
     "wall_number_density_spread",
     "first_layer_max_offset",
+    "first_layer_mean_offset",
     "solid_dropped",
     "fluid_removed_unconnected",
     "volume_removed_unconnected",
@@ -152,6 +153,7 @@ fn write_contents<const D: usize>(
         relaxation_residual,
         wall_number_density_spread,
         first_layer_max_offset,
+        first_layer_mean_offset,
         solid_dropped,
         fluid_removed_unconnected,
         volume_removed_unconnected,
@@ -165,6 +167,7 @@ fn write_contents<const D: usize>(
         *wall_number_density_spread,
     )?;
     put_scalar(file, "first_layer_max_offset", *first_layer_max_offset)?;
+    put_scalar(file, "first_layer_mean_offset", *first_layer_mean_offset)?;
     put_scalar(file, "solid_dropped", *solid_dropped as u64)?;
     put_scalar(
         file,
@@ -464,6 +467,7 @@ pub fn read_scene<const D: usize>(path: &Path) -> Result<Scene<D>, IoError> {
         relaxation_residual: r.scalar("relaxation_residual")?,
         wall_number_density_spread: r.scalar("wall_number_density_spread")?,
         first_layer_max_offset: r.scalar("first_layer_max_offset")?,
+        first_layer_mean_offset: r.scalar("first_layer_mean_offset")?,
         solid_dropped: r.scalar::<u64>("solid_dropped")? as usize,
         fluid_removed_unconnected: r.scalar::<u64>("fluid_removed_unconnected")? as usize,
         volume_removed_unconnected: r.scalar("volume_removed_unconnected")?,
@@ -665,6 +669,7 @@ mod tests {
                 relaxation_residual: 1e-4,
                 wall_number_density_spread: 0.02,
                 first_layer_max_offset: 0.1,
+                first_layer_mean_offset: 0.05,
                 solid_dropped: 7,
                 fluid_removed_unconnected: 2,
                 volume_removed_unconnected: 3e-9,

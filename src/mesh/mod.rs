@@ -176,7 +176,7 @@ pub fn build_particles<const D: usize>(geometry: &dyn LevelSet<D>, params: &Mesh
                 return true;
             }
             let mut near = false;
-            fluid_cells.for_each_near(&positions[..n_fluid], &positions[i], |_, _, _| near = true);
+            fluid_cells.for_each_near(&positions[i], |_, _, _| near = true);
             near
         })
         .collect();
@@ -188,7 +188,7 @@ pub fn build_particles<const D: usize>(geometry: &dyn LevelSet<D>, params: &Mesh
     particles.retain(&keep);
     let solid_dropped = n_before - particles.len();
 
-    let (wall_spread, first_layer) = wall_quality(&particles, &params.domain, &params.kernel, dx)?;
+    let (wall_spread, first_layer_max, first_layer_mean) = wall_quality(&particles, &params.domain, &params.kernel, dx)?;
     timings.trimming = t.elapsed().as_secs_f64();
 
     let cell_volume = dx.powi(D as i32);
@@ -196,7 +196,8 @@ pub fn build_particles<const D: usize>(geometry: &dyn LevelSet<D>, params: &Mesh
         relaxation_iterations: relaxed.iterations,
         relaxation_residual: relaxed.residual,
         wall_number_density_spread: wall_spread,
-        first_layer_max_offset: first_layer,
+        first_layer_max_offset: first_layer_max,
+        first_layer_mean_offset: first_layer_mean,
         solid_dropped,
         fluid_removed_unconnected: n_pore.saturating_sub(n_connected),
         volume_removed_unconnected: n_pore.saturating_sub(n_connected) as Real * cell_volume,
@@ -226,9 +227,9 @@ pub fn build_scene<const D: usize>(geometry: &dyn LevelSet<D>, params: &MeshPara
 }
 
 /// Relaxation quality: (std/mean of the kernel number density of fluid particles within
-/// kernel reach of a wall, max offset of the first solid layer from half a spacing below the
-/// zero level set, in spacings).
-pub fn wall_quality<const D: usize>(particles: &ParticleSet<D>, domain: &Domain<D>, kernel: &Kernel, dx: Real) -> Result<(Real, Real), MeshError> {
+/// kernel reach of a wall; max and mean offset of the first solid layer from half a spacing
+/// below the zero level set, in spacings).
+pub fn wall_quality<const D: usize>(particles: &ParticleSet<D>, domain: &Domain<D>, kernel: &Kernel, dx: Real) -> Result<(Real, Real, Real), MeshError> {
     let pos = &particles.positions;
     let cells = CellList::new(pos, domain, kernel.support)?;
     let near_wall: Vec<Real> = particles
@@ -237,7 +238,7 @@ pub fn wall_quality<const D: usize>(particles: &ParticleSet<D>, domain: &Domain<
         .filter(|&i| particles.surface_distance[i] < kernel.support)
         .map(|i| {
             let mut n = 0.0;
-            cells.for_each_near(pos, &pos[i], |_, _, r2| n += kernel.w(r2.sqrt()));
+            cells.for_each_near(&pos[i], |_, _, r2| n += kernel.w(r2.sqrt()));
             n
         })
         .collect();
@@ -248,10 +249,8 @@ pub fn wall_quality<const D: usize>(particles: &ParticleSet<D>, domain: &Domain<
         let var = near_wall.iter().map(|n| (n - mean).powi(2)).sum::<Real>() / near_wall.len() as Real;
         var.sqrt() / mean
     };
-    let first_layer = particles
-        .solid()
-        .filter(|&i| particles.surface_distance[i] > -dx)
-        .map(|i| ((-particles.surface_distance[i]) - 0.5 * dx).abs() / dx)
-        .fold(0.0, Real::max);
-    Ok((spread, first_layer))
+    let offsets: Vec<Real> = particles.solid().filter(|&i| particles.surface_distance[i] > -dx).map(|i| ((-particles.surface_distance[i]) - 0.5 * dx).abs() / dx).collect();
+    let max = offsets.iter().copied().fold(0.0, Real::max);
+    let mean = if offsets.is_empty() { 0.0 } else { offsets.iter().sum::<Real>() / offsets.len() as Real };
+    Ok((spread, max, mean))
 }

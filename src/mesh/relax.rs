@@ -26,7 +26,7 @@ pub struct RelaxParams {
 
 impl Default for RelaxParams {
     fn default() -> Self {
-        Self { max_iterations: 200, tolerance: 1e-3, band: 2.5 }
+        Self { max_iterations: 200, tolerance: 2e-3, band: 2.0 }
     }
 }
 
@@ -51,6 +51,7 @@ pub fn relax<const D: usize>(
         .into_par_iter()
         .filter(|&i| geometry.distance(&positions[i]).abs() < band)
         .collect();
+    crate::debug!("relaxation: {} of {} particles in the band", movable.len(), positions.len());
     if movable.is_empty() || params.max_iterations == 0 {
         return Ok(Relaxed { iterations: 0, residual: 0.0 });
     }
@@ -61,6 +62,8 @@ pub fn relax<const D: usize>(
     let a_floor = 1.0 / kernel.h;
     let mut residual = 0.0;
     let mut iterations = 0;
+    // Binning is cheap next to the search, so the cell list is rebuilt every iteration and
+    // searched directly (materialising neighbour lists would cost more than it saves here).
     for it in 0..params.max_iterations {
         iterations = it + 1;
         let cells = CellList::new(positions, domain, kernel.support)?;
@@ -69,8 +72,8 @@ pub fn relax<const D: usize>(
             .par_iter()
             .map(|&i| {
                 let mut a = Vector::<D>::zeros();
-                cells.for_each_near(pos, &pos[i], |j, d, r2| {
-                    if j != i {
+                cells.for_each_near(&pos[i], |j, d, r2| {
+                    if j != i && r2 > 0.0 {
                         let r = r2.sqrt();
                         a -= (2.0 * volume * kernel.dw_dr(r) / r) * d;
                     }
@@ -90,20 +93,35 @@ pub fn relax<const D: usize>(
                 // Fluid keeps phi >= dx/2, solid keeps phi <= -dx/2.
                 let push = if i < n_fluid { (half - phi).max(0.0) } else { -(phi + half).max(0.0) };
                 if push != 0.0 {
-                    x += push * geometry.normal(&x);
+                    // On ridges of the distance field (throats narrower than a spacing) the
+                    // gradient is weak and the bound cannot be met: leave those particles be.
+                    let grad = geometry.gradient(&x);
+                    let g = grad.norm();
+                    if g > 0.5 {
+                        x += push.clamp(-0.25 * dx, 0.25 * dx) * (grad / g);
+                    }
+                    // A particle the bound cannot place (pits, sheets thinner than a
+                    // spacing) keeps its position rather than oscillate.
+                    let phi = geometry.distance(&x);
+                    let violation = if i < n_fluid { half - phi } else { phi + half };
+                    if violation > 0.1 * dx {
+                        x = old;
+                    }
                 }
                 let x = domain.wrap(x);
                 (x, domain.min_image(x - old).norm_squared())
             })
             .collect();
         let mut sum = 0.0;
+        let mut step_max: Real = 0.0;
         for (&i, (x, d2)) in movable.iter().zip(&moved) {
             positions[i] = *x;
             sum += d2;
+            step_max = step_max.max(*d2);
         }
         residual = (sum / movable.len() as Real).sqrt() / dx;
         if it % 20 == 0 {
-            crate::debug!("relaxation iteration {it}: rms step {residual:.3e} spacings");
+            crate::debug!("relaxation iteration {it}: rms step {residual:.3e} spacings, max step {:.3e}", step_max.sqrt() / dx);
         }
         if residual < params.tolerance {
             break;

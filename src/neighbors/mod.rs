@@ -8,7 +8,12 @@
 use crate::math::{Domain, Real, Vector};
 use rayon::prelude::*;
 
-/// Particles binned into cells of edge >= the search radius.
+/// Cells per search radius along each axis: cells of half the radius with a 5^D stencil
+/// visit 42 % fewer candidates (in 3D) than radius-sized cells with a 3^D stencil.
+const REACH: usize = 2;
+const STENCIL: usize = 2 * REACH + 1;
+
+/// Particles binned into cells of edge >= radius / REACH.
 pub struct CellList<const D: usize> {
     domain: Domain<D>,
     origin: Vector<D>,
@@ -17,6 +22,8 @@ pub struct CellList<const D: usize> {
     /// `cell_start[c]..cell_start[c + 1]` indexes `sorted` for the particles in cell c.
     cell_start: Vec<u32>,
     sorted: Vec<u32>,
+    /// Positions in cell order, so a cell's particles are read from contiguous memory.
+    sorted_positions: Vec<Vector<D>>,
     radius: Real,
 }
 
@@ -50,7 +57,7 @@ impl<const D: usize> CellList<D> {
         let mut cell_edge = Vector::<D>::zeros();
         for a in 0..D {
             let length = (hi[a] - lo[a]).max(radius);
-            dims[a] = ((length / radius).floor() as usize).max(1);
+            dims[a] = ((length * REACH as Real / radius).floor() as usize).max(1);
             cell_edge[a] = length / dims[a] as Real;
         }
         let mut list = Self {
@@ -60,6 +67,7 @@ impl<const D: usize> CellList<D> {
             dims,
             cell_start: Vec::new(),
             sorted: Vec::new(),
+            sorted_positions: Vec::new(),
             radius,
         };
         list.bin(positions);
@@ -104,16 +112,17 @@ impl<const D: usize> CellList<D> {
             sorted[fill[c as usize] as usize] = i as u32;
             fill[c as usize] += 1;
         }
+        self.sorted_positions = sorted.iter().map(|&i| positions[i as usize]).collect();
         self.cell_start = start;
         self.sorted = sorted;
     }
 
     /// Neighbouring cell coordinates along one axis (unique after periodic wrap).
-    fn axis_stencil(&self, a: usize, c: usize) -> ([usize; 3], usize) {
+    fn axis_stencil(&self, a: usize, c: usize) -> ([usize; STENCIL], usize) {
         let n = self.dims[a];
-        let mut out = [0usize; 3];
+        let mut out = [0usize; STENCIL];
         let mut len = 0;
-        for d in [-1i64, 0, 1] {
+        for d in -(REACH as i64)..=REACH as i64 {
             let mut k = c as i64 + d;
             if self.domain.periodic[a] {
                 k = k.rem_euclid(n as i64);
@@ -129,29 +138,72 @@ impl<const D: usize> CellList<D> {
         (out, len)
     }
 
-    /// Call `f(j, x_i - x_j (minimum image), r^2)` for every particle j with r < radius of
-    /// the point `x`, in a fixed order. The point itself is reported if it is a particle.
+    /// Call `f(j, x - x_j (minimum image), r^2)` for every binned particle j with r < radius
+    /// of the point `x`, in a fixed order (positions as they were when binned). The point
+    /// itself is reported if it is a particle.
     #[inline]
-    pub fn for_each_near(&self, positions: &[Vector<D>], x: &Vector<D>, mut f: impl FnMut(usize, Vector<D>, Real)) {
+    pub fn for_each_near(&self, x: &Vector<D>, mut f: impl FnMut(usize, Vector<D>, Real)) {
+        let x = &self.domain.wrap(*x);
         let c = self.cell_of(x);
-        let stencils: [([usize; 3], usize); D] = std::array::from_fn(|a| self.axis_stencil(a, c[a]));
+        // Minimum images are needed only where the stencil crosses a periodic edge.
+        let wraps = (0..D).any(|a| self.domain.periodic[a] && (c[a] < REACH || c[a] + REACH >= self.dims[a]));
+        // Along x (the fastest axis) neighbouring cells are contiguous in the sorted arrays:
+        // scan each row of the stencil as at most two contiguous runs (two when it wraps).
+        let nx = self.dims[0];
+        let r = REACH as i64;
+        let mut runs = [(0usize, 0usize); 2];
+        let n_runs = if !self.domain.periodic[0] {
+            runs[0] = ((c[0] as i64 - r).max(0) as usize, (c[0] + REACH).min(nx - 1));
+            1
+        } else if nx < STENCIL {
+            runs[0] = (0, nx - 1);
+            1
+        } else {
+            let (lo, hi) = (c[0] as i64 - r, c[0] as i64 + r);
+            if lo < 0 {
+                runs = [(0, hi as usize), ((lo + nx as i64) as usize, nx - 1)];
+                2
+            } else if hi >= nx as i64 {
+                runs = [(lo as usize, nx - 1), (0, (hi - nx as i64) as usize)];
+                2
+            } else {
+                runs[0] = (lo as usize, hi as usize);
+                1
+            }
+        };
+        let stencils: [([usize; STENCIL], usize); D] = std::array::from_fn(|a| if a == 0 { ([0; STENCIL], 1) } else { self.axis_stencil(a, c[a]) });
         let r2max = self.radius * self.radius;
-        let total: usize = stencils.iter().map(|s| s.1).product();
-        for combo in 0..total {
-            let mut rest = combo;
+        let rows: usize = stencils.iter().map(|s| s.1).product();
+        for row in 0..rows {
+            let mut rest = row;
             let mut cell = [0usize; D];
-            for a in 0..D {
+            for a in 1..D {
                 let (ks, len) = stencils[a];
                 cell[a] = ks[rest % len];
                 rest /= len;
             }
-            let fc = self.flat(cell);
-            for &j in &self.sorted[self.cell_start[fc] as usize..self.cell_start[fc + 1] as usize] {
-                let j = j as usize;
-                let d = self.domain.min_image(x - positions[j]);
-                let r2 = d.norm_squared();
-                if r2 < r2max {
-                    f(j, d, r2);
+            for &(k0, k1) in &runs[..n_runs] {
+                cell[0] = k0;
+                let first = self.cell_start[self.flat(cell)] as usize;
+                cell[0] = k1;
+                let last = self.cell_start[self.flat(cell) + 1] as usize;
+                let cands = self.sorted[first..last].iter().zip(&self.sorted_positions[first..last]);
+                if wraps {
+                    for (&j, xj) in cands {
+                        let d = self.domain.min_image(x - xj);
+                        let r2 = d.norm_squared();
+                        if r2 < r2max {
+                            f(j as usize, d, r2);
+                        }
+                    }
+                } else {
+                    for (&j, xj) in cands {
+                        let d = x - xj;
+                        let r2 = d.norm_squared();
+                        if r2 < r2max {
+                            f(j as usize, d, r2);
+                        }
+                    }
                 }
             }
         }
@@ -182,12 +234,12 @@ impl NeighborList {
     /// Same, reusing a cell list built over `positions` for at least this radius.
     pub fn from_cells<const D: usize>(cells: &CellList<D>, positions: &[Vector<D>], queries: std::ops::Range<usize>) -> Self {
         let offset = queries.start;
-        Self::cross(cells, positions, &positions[queries], Some(offset))
+        Self::cross(cells, &positions[queries], Some(offset))
     }
 
-    /// Neighbours among `targets` (binned in `cells`) of each point in `queries`. With
-    /// `self_offset = Some(k)`, query q is target q + k and is left out of its own list.
-    pub fn cross<const D: usize>(cells: &CellList<D>, targets: &[Vector<D>], queries: &[Vector<D>], self_offset: Option<usize>) -> Self {
+    /// Neighbours among the particles binned in `cells` of each point in `queries`. With
+    /// `self_offset = Some(k)`, query q is binned particle q + k and is left out of its list.
+    pub fn cross<const D: usize>(cells: &CellList<D>, queries: &[Vector<D>], self_offset: Option<usize>) -> Self {
         const CHUNK: usize = 2048;
         let chunks: Vec<(Vec<u32>, Vec<u32>)> = queries
             .par_chunks(CHUNK)
@@ -198,7 +250,7 @@ impl NeighborList {
                 for (k, x) in chunk.iter().enumerate() {
                     let me = self_offset.map(|o| c * CHUNK + k + o);
                     let before = idx.len();
-                    cells.for_each_near(targets, x, |j, _, _| {
+                    cells.for_each_near(x, |j, _, _| {
                         if Some(j) != me {
                             idx.push(j as u32);
                         }

@@ -47,10 +47,11 @@ pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
     println!("  porosity          {:.4} (connected {:.4})", value["porosity"].as_f64().unwrap_or(f64::NAN), r["connected_porosity"].as_f64().unwrap_or(f64::NAN));
     println!("  flow axis         {} ({} buffer layers)", value["flow_axis"].as_str().unwrap_or("?"), value["buffer_layers"]);
     println!(
-        "  relaxation        {} iterations, residual {:.3e}, near-wall density spread {:.4}, first layer offset {:.3} spacings",
+        "  relaxation        {} iterations, residual {:.3e} spacings, near-wall density spread {:.4}, first layer offset mean {:.3} max {:.3} spacings",
         r["relaxation_iterations"],
         r["relaxation_residual"].as_f64().unwrap_or(f64::NAN),
         r["wall_number_density_spread"].as_f64().unwrap_or(f64::NAN),
+        r["first_layer_mean_offset"].as_f64().unwrap_or(f64::NAN),
         r["first_layer_max_offset"].as_f64().unwrap_or(f64::NAN)
     );
     println!("  unconnected fluid {} particles removed", r["fluid_removed_unconnected"]);

@@ -276,8 +276,8 @@ fn finish<const D: usize>(
         info!("removed {} fluid particles ({:.4e} m^{D}) in pores not connected along {}", r.fluid_removed_unconnected, r.volume_removed_unconnected, axis_name(a));
     }
     info!(
-        "relaxation: {} iterations, residual {:.3e}, near-wall number density spread {:.4}, first solid layer max offset {:.3} spacings",
-        r.relaxation_iterations, r.relaxation_residual, r.wall_number_density_spread, r.first_layer_max_offset
+        "relaxation: {} iterations, residual {:.3e} spacings, near-wall number density spread {:.4}, first solid layer offset mean {:.3} max {:.3} spacings",
+        r.relaxation_iterations, r.relaxation_residual, r.wall_number_density_spread, r.first_layer_mean_offset, r.first_layer_max_offset
     );
     let tm = &timings;
     info!(

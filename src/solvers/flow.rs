@@ -118,7 +118,7 @@ impl<const D: usize> FlowSolver<D> {
         self.fluid_neighbors = NeighborList::from_cells(&all, &self.positions, 0..self.n_fluid);
         let fluid = &self.positions[..self.n_fluid];
         let fluid_cells = CellList::new(fluid, &self.domain, radius)?;
-        self.wall_neighbors = NeighborList::cross(&fluid_cells, fluid, &self.positions[self.n_fluid..], None);
+        self.wall_neighbors = NeighborList::cross(&fluid_cells, &self.positions[self.n_fluid..], None);
         self.travelled = 0.0;
         self.neighbor_builds += 1;
         Ok(())
