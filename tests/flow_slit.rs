@@ -1,34 +1,93 @@
-//! S1: plane Poiseuille flow in a slit (VALIDATION S1; seed 002 Table 1).
+//! S1: plane Poiseuille flow in a slit (VALIDATION S1; seed 002 Table 1), start-up against
+//! the series solution, Stokes linearity, and the same case in 3D through the same code.
 
 mod common;
 
 use porekit::kernel::KernelKind;
-use porekit::math::Vector;
-use porekit::solvers::flow::{FlowParams, FlowSolver, SteadyControl};
+use porekit::scene::Scene;
+use porekit::solvers::flow::{plan_run, FlowSolver, RunSpec};
+
+const B: f64 = 12.0;
+const DX: f64 = 0.5;
+const NU: f64 = 0.25;
+
+fn spec(g: f64) -> RunSpec {
+    RunSpec { density: 1.0, viscosity: NU, acceleration: Some(g), ..RunSpec::default() }
+}
+
+/// Steady Darcy velocity along x and whether the run converged.
+fn steady<const D: usize>(scene: &Scene<D>, spec: &RunSpec) -> (f64, bool, usize) {
+    let (params, ctl) = plan_run(scene, spec, 0);
+    let mut solver = FlowSolver::new(scene, params).unwrap();
+    let out = solver.run_to_steady(&ctl, |_, _| {}).unwrap();
+    (solver.darcy_velocity()[0], out.converged, solver.steps)
+}
 
 #[test]
 fn slit_table1_mean_velocity_and_permeability() {
-    let (b, dx, nu) = (12.0, 0.5, 0.25);
-    let scene = common::slit_scene_2d(b, dx, 4.0, KernelKind::WendlandC2, 1.3);
+    let scene = common::slit_scene_2d(B, DX, 4.0, KernelKind::WendlandC2, 1.3);
     for (g, u_ref) in [(0.0045, 0.216), (0.0063, 0.3024), (0.0089, 0.4272)] {
-        let u_max = g * b * b / (8.0 * nu);
-        let params = FlowParams::<2> {
-            density: 1.0,
-            viscosity: nu,
-            body_acceleration: Vector::<2>::new(g, 0.0),
-            sound_speed: 10.0 * u_max,
-            background_pressure: 0.05 * (10.0 * u_max).powi(2),
-            skin: 0.3 * 0.65,
-            density_error_limit: 0.1,
-        };
-        let mut solver = FlowSolver::new(&scene, params).unwrap();
-        let ctl = SteadyControl { tolerance: 1e-5, window: 0.1 * b * b / nu, max_steps: 200_000, axis: 0, samples_per_window: 10 };
-        let out = solver.run_to_steady(&ctl, |_, _| {}).unwrap();
-        let u = solver.darcy_velocity()[0]; // porosity 1: the domain is the open slit
-        let k = nu * u / g;
-        eprintln!("g={g}: u={u:.5} (ref {u_ref}), k={k:.4}, steps {}, converged {}", solver.steps, out.converged);
-        assert!(out.converged);
+        let (u, converged, steps) = steady(&scene, &spec(g));
+        // Porosity 1: the domain is the open slit, so U_D is the mean velocity.
+        let k = NU * u / g;
+        eprintln!("g={g}: u={u:.5} (ref {u_ref}), k={k:.4} (ref 12), error {:+.3} %, {steps} steps", 100.0 * (k / 12.0 - 1.0));
+        assert!(converged);
         assert!((u / u_ref - 1.0).abs() < 0.01, "mean velocity {u} vs {u_ref}");
         assert!((k / 12.0 - 1.0).abs() < 0.01, "k {k} vs 12");
     }
+}
+
+/// Morris et al. (1997) start-up series (VALIDATION S1).
+fn startup(y: f64, t: f64, g: f64) -> f64 {
+    let mut u = g * y * (B - y) / (2.0 * NU);
+    for n in 0..200 {
+        let m = (2 * n + 1) as f64;
+        let pi = std::f64::consts::PI;
+        u -= 4.0 * g * B * B / (NU * pi.powi(3) * m.powi(3)) * (m * pi * y / B).sin() * (-(m * m) * pi * pi * NU * t / (B * B)).exp();
+    }
+    u
+}
+
+#[test]
+fn slit_startup_matches_series() {
+    let g = 0.0045;
+    let scene = common::slit_scene_2d(B, DX, 4.0, KernelKind::WendlandC2, 1.3);
+    let (params, _) = plan_run(&scene, &spec(g), 0);
+    let mut solver = FlowSolver::new(&scene, params).unwrap();
+    let u_max = g * B * B / (8.0 * NU);
+    for tau in [0.01, 0.05, 0.1, 0.5] {
+        let t = tau * B * B / NU;
+        solver.advance_to(t).unwrap();
+        let n = solver.n_fluid;
+        let sq: f64 = (0..n).map(|i| (solver.velocity[i][0] - startup(solver.positions[i][1], t, g)).powi(2)).sum();
+        let rms = (sq / n as f64).sqrt() / u_max;
+        eprintln!("nu t/b^2 = {tau}: RMS profile error {:.3} % of u_max", 100.0 * rms);
+        assert!(rms < 0.02, "profile error {rms} at nu t/b^2 = {tau}");
+    }
+}
+
+#[test]
+fn stokes_permeability_is_linear_in_the_drive() {
+    // Low Reynolds number: the drive scaled 4x must leave k unchanged within 0.5 %.
+    let scene = common::slit_scene_2d(B, DX, 4.0, KernelKind::WendlandC2, 1.3);
+    let g = 1e-5;
+    let (u1, c1, _) = steady(&scene, &spec(g));
+    let (u4, c4, _) = steady(&scene, &spec(4.0 * g));
+    let (k1, k4) = (NU * u1 / g, NU * u4 / (4.0 * g));
+    eprintln!("k(g) = {k1:.5}, k(4g) = {k4:.5}, change {:.4} %", 100.0 * (k4 / k1 - 1.0));
+    assert!(c1 && c4);
+    assert!((k4 / k1 - 1.0).abs() < 0.005);
+    assert!((k1 / 12.0 - 1.0).abs() < 0.01, "Stokes k {k1} vs 12");
+}
+
+#[test]
+fn slit_in_3d_uses_the_same_code() {
+    // A 3D slab: walls in y, periodic in x and z; same aperture and drive as Table 1.
+    let scene = common::slit_scene_3d(B, DX, 3.0);
+    let g = 0.0045;
+    let (u, converged, steps) = steady(&scene, &spec(g));
+    let k = NU * u / g;
+    eprintln!("3D slab: u = {u:.5} (ref 0.216), k = {k:.4}, error {:+.3} %, {steps} steps, {} fluid particles", 100.0 * (k / 12.0 - 1.0), scene.particles.n_fluid);
+    assert!(converged);
+    assert!((k / 12.0 - 1.0).abs() < 0.01, "3D slab k {k} vs 12");
 }

@@ -162,7 +162,9 @@ impl<const D: usize> FlowSolver<D> {
         let h = self.kernel.h;
         let nu = self.params.kinematic_viscosity();
         let g = self.params.body_acceleration.norm();
-        let mut dt = (0.25 * h / (self.eos.sound_speed + self.max_speed())).min(0.125 * h * h / nu);
+        // The viscous limit uses the effective (lattice-corrected) viscosity.
+        let nu_eff = nu / self.laplacian_factor;
+        let mut dt = (0.25 * h / (self.eos.sound_speed + self.max_speed())).min(0.125 * h * h / nu_eff);
         if g > 0.0 {
             dt = dt.min(0.25 * (h / g).sqrt());
         }
@@ -316,4 +318,89 @@ impl<const D: usize> FlowSolver<D> {
             }
         }
     }
+}
+
+/// What the user fixes about a run; everything else follows from the scene.
+#[derive(Clone, Debug)]
+pub struct RunSpec {
+    /// Rest density (kg/m^3); water by default.
+    pub density: Real,
+    /// Dynamic viscosity (Pa s); water by default.
+    pub viscosity: Real,
+    /// Body acceleration along the flow axis (m/s^2); `None` picks one for `target_reynolds`.
+    pub acceleration: Option<Real>,
+    /// Pore Reynolds number aimed at when the drive is chosen automatically.
+    pub target_reynolds: Real,
+    /// Sound speed (m/s); `None` applies the rules of Morris et al. (N2).
+    pub sound_speed: Option<Real>,
+    /// Background pressure as a fraction of rho c^2; `None`: 0.05 when the expected pore
+    /// Reynolds number exceeds 1 (it keeps a sheared lattice from going unstable there), else
+    /// 0 (in Stokes flow it only drives a slow drift of the near-wall layers).
+    pub background_pressure_ratio: Option<Real>,
+    /// Steady-state tolerance on the relative change of the flow rate over one window.
+    pub tolerance: Real,
+    pub max_steps: usize,
+}
+
+impl Default for RunSpec {
+    fn default() -> Self {
+        Self {
+            density: 1000.0,
+            viscosity: 1.0e-3,
+            acceleration: None,
+            target_reynolds: 0.01,
+            sound_speed: None,
+            background_pressure_ratio: None,
+            tolerance: 1e-4,
+            max_steps: 2_000_000,
+        }
+    }
+}
+
+/// Pore Reynolds number expected for a drive `g` in pores of size `l`: mean Poiseuille
+/// velocity `g l^2 / (12 nu)` times `l / nu`.
+pub fn expected_reynolds(g: Real, l: Real, nu: Real) -> Real {
+    g * l * l * l / (12.0 * nu * nu)
+}
+
+/// Characteristic pore length (m): twice the largest distance of a fluid particle from the
+/// grain surface (the diameter of the largest inscribed sphere; the aperture of a slit).
+pub fn pore_length<const D: usize>(scene: &Scene<D>) -> Real {
+    let p = &scene.particles;
+    let max = p.fluid().map(|i| p.surface_distance[i]).fold(0.0, Real::max);
+    (2.0 * max).max(2.0 * scene.spacing)
+}
+
+/// Parameters and stopping rule for a run along `axis`.
+///
+/// The drive, when not given, follows from `Re = U L / nu` with the estimate
+/// `k ~ phi L^2 / 32`, i.e. `g = 32 Re nu^2 / L^3` (Stokes flow is linear, so the estimate only
+/// sets the scale). The sound speed is the largest of Morris et al.'s rules with a tolerated
+/// density variation of 1 % and of `2 nu / h`, the speed at which the acoustic time step
+/// equals the viscous one (higher costs nothing and lowers compressibility error).
+pub fn plan_run<const D: usize>(scene: &Scene<D>, spec: &RunSpec, axis: usize) -> (FlowParams<D>, SteadyControl) {
+    let nu = spec.viscosity / spec.density;
+    let l = pore_length(scene);
+    let h = scene.smoothing_length;
+    let g = spec.acceleration.unwrap_or(32.0 * spec.target_reynolds * nu * nu / (l * l * l));
+    // Expected peak velocity: Poiseuille-like maximum in the largest pore, g L^2 / (8 nu).
+    let u_max = g * l * l / (8.0 * nu);
+    let delta = 0.01;
+    let c = spec.sound_speed.unwrap_or_else(|| {
+        let rules = [10.0 * u_max, (nu * u_max / (l * delta)).sqrt(), (g * l / delta).sqrt(), 2.0 * nu / h];
+        rules.into_iter().fold(0.0, Real::max)
+    });
+    let mut acc = Vector::<D>::zeros();
+    acc[axis] = g;
+    let params = FlowParams {
+        density: spec.density,
+        viscosity: spec.viscosity,
+        body_acceleration: acc,
+        sound_speed: c,
+        background_pressure: spec.background_pressure_ratio.unwrap_or(if expected_reynolds(g, l, nu) > 1.0 { 0.05 } else { 0.0 }) * spec.density * c * c,
+        skin: 0.3 * h,
+        density_error_limit: 0.1,
+    };
+    let ctl = SteadyControl { tolerance: spec.tolerance, window: 0.1 * l * l / nu, max_steps: spec.max_steps, axis, samples_per_window: 10 };
+    (params, ctl)
 }

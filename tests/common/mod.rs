@@ -13,3 +13,10 @@ pub fn slit_scene_2d(b: Real, dx: Real, length: Real, kernel: KernelKind, ratio:
     let params = MeshParams { domain, spacing: dx, kernel: Kernel::new(kernel, ratio * dx, 2), flow_axis: 0, relax: RelaxParams::default() };
     build_scene(&Slit { axis: 1, lo: 0.0, hi: b }, &params, 1.0, None, 0, "slit".into()).unwrap().0
 }
+
+/// 3D slab of aperture `b` along y (walls outside), periodic along x and z with edge `length`.
+pub fn slit_scene_3d(b: Real, dx: Real, length: Real) -> Scene<3> {
+    let domain = Domain::new(Vector::<3>::zeros(), Vector::<3>::new(length, b, length), [true, false, true]);
+    let params = MeshParams { domain, spacing: dx, kernel: Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 3), flow_axis: 0, relax: RelaxParams::default() };
+    build_scene(&Slit { axis: 1, lo: 0.0, hi: b }, &params, 1.0, None, 0, "slab".into()).unwrap().0
+}
