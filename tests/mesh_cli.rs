@@ -599,7 +599,6 @@ fn vtk_output_and_export() {
 
 /// Both VTU writers (`mesh --vtk` and `export`) should emit a complete XML document.
 #[test]
-#[ignore = "bug: .vtu files lack the `<?xml version=...?>` declaration (vtkio write_xml omits it; write_pvd has one)"]
 fn vtu_starts_with_xml_declaration() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("disks.png");
@@ -955,7 +954,6 @@ fn only_isolated_pockets_is_an_error() {
 
 /// DESIGN.md: an exit-1 message names the file; the connectivity error should name the image.
 #[test]
-#[ignore = "bug: the 'no pore space connects the two faces' error does not name the image file"]
 fn isolated_pockets_error_names_the_image() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("pockets.png");

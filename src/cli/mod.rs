@@ -1,8 +1,10 @@
 //! Command line: clap argument structs per subcommand, turned into pipeline calls.
 //! Nothing numeric lives here.
 
+mod flow;
 mod mesh;
 
+pub use flow::FlowArgs;
 pub use mesh::{flow_axis_index, MeshArgs};
 
 use clap::{Parser, Subcommand};
@@ -28,6 +30,8 @@ pub struct Cli {
 pub enum Command {
     /// Image stack or generated packing -> particle scene (HDF5, optional VTU).
     Mesh(Box<MeshArgs>),
+    /// Single-phase flow to steady state -> absolute permeability (flow.json).
+    Flow(Box<FlowCommand>),
     /// Print a summary of a scene or state file.
     Info {
         file: PathBuf,
@@ -43,6 +47,14 @@ pub enum Command {
     },
 }
 
+#[derive(clap::Args, Debug)]
+pub struct FlowCommand {
+    /// Scene file from `porekit mesh`.
+    pub scene: PathBuf,
+    #[command(flatten)]
+    pub args: FlowArgs,
+}
+
 /// Parse the command line and run it.
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
@@ -52,6 +64,11 @@ pub fn run() -> anyhow::Result<()> {
     }
     match cli.command {
         Command::Mesh(args) => crate::pipeline::mesh::run(&args.resolve()?),
+        Command::Flow(cmd) => {
+            let mut args = cmd.args.clone();
+            args.scene = cmd.scene.clone();
+            crate::pipeline::flow::run(&args.resolve()?)
+        }
         Command::Info { file, json } => crate::pipeline::info::run(&file, json),
         Command::Export { file, output } => crate::pipeline::info::export(&file, &output),
     }

@@ -92,6 +92,8 @@ pub fn write_vtu(
         data: DataSet::inline(piece),
     };
     let mut bytes = Vec::new();
+    // vtkio leaves out the XML declaration; VTK's reader accepts both, tools expect it.
+    bytes.extend_from_slice(b"<?xml version=\"1.0\"?>\n");
     vtk.write_xml(&mut bytes)
         .map_err(|e| IoError::write(path, format!("VTK encoding: {e}")))?;
     write_bytes_atomic(path, &bytes)

@@ -56,7 +56,7 @@ pub fn relax<const D: usize>(
         return Ok(Relaxed { iterations: 0, residual: 0.0 });
     }
     let volume = dx.powi(D as i32);
-    let half = 0.5 * dx;
+    let half = std::env::var("RELAX_BOUND").ok().map(|s| s.parse::<f64>().unwrap()).unwrap_or(0.5) * dx;
     // Below one neighbour's worth of imbalance (1/h) the step shrinks with the residue, so a
     // (nearly) perfect lattice stays put instead of amplifying round-off.
     let a_floor = 1.0 / kernel.h;

@@ -21,3 +21,28 @@ pub fn number_density<const D: usize>(out: &mut [Real], positions: &[Vector<D>],
         *n = sum;
     });
 }
+
+/// Continuity equation in number-density form: `dn_i/dt = sum_j (v_i - v_j) . grad_i W_ij`,
+/// with wall neighbours at their prescribed (zero) velocity. Unlike summation, it is blind to
+/// how the particles happen to be arranged, so a relaxed, slightly irregular wall layer does
+/// not create spurious pressure. `velocity` covers fluid particles only.
+pub fn continuity_rate<const D: usize>(out: &mut [Real], positions: &[Vector<D>], velocity: &[Vector<D>], neighbors: &NeighborList, kernel: &Kernel, domain: &Domain<D>) {
+    let r2max = kernel.support * kernel.support;
+    let n_fluid = velocity.len();
+    out.par_iter_mut().enumerate().for_each(|(i, rate)| {
+        let xi = positions[i];
+        let vi = velocity[i];
+        let mut sum = 0.0;
+        for &j in neighbors.of(i) {
+            let j = j as usize;
+            let d = domain.min_image(xi - positions[j]);
+            let r2 = d.norm_squared();
+            if r2 < r2max && r2 > 0.0 {
+                let r = r2.sqrt();
+                let vj = if j < n_fluid { velocity[j] } else { Vector::<D>::zeros() };
+                sum += (vi - vj).dot(&d) * kernel.dw_dr(r) / r;
+            }
+        }
+        *rate = sum;
+    });
+}

@@ -254,7 +254,10 @@ fn finish<const D: usize>(
         flow_axis: a,
         relax: RelaxParams { max_iterations: s.relax_iterations, tolerance: s.relax_tolerance, ..RelaxParams::default() },
     };
-    let (scene, timings) = build_scene(&geometry, &params, porosity, voxel_size, lay.buffer, s.source.clone())?;
+    let input = match &s.input {
+        Input::Image { path, .. } | Input::Packing(path) => path.display().to_string(),
+    };
+    let (scene, timings) = build_scene(&geometry, &params, porosity, voxel_size, lay.buffer, s.source.clone()).with_context(|| format!("meshing {input}"))?;
     let t = Instant::now();
     io::scene_file::write_scene(&s.output, &scene)?;
     if let Some(vtk) = &s.vtk {

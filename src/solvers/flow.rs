@@ -12,7 +12,8 @@ use crate::neighbors::{CellList, NeighborError, NeighborList};
 use crate::physics::eos::LinearEos;
 use crate::physics::momentum::{accelerations, Fields};
 use crate::physics::wall::{extrapolate, WallState};
-use crate::physics::{density::number_density, lattice_laplacian_factor, lattice_number_density};
+use crate::physics::density::{continuity_rate, number_density};
+use crate::physics::{lattice_laplacian_factor, lattice_number_density};
 use crate::scene::Scene;
 
 /// Physical and numerical parameters of a flow run (SI).
@@ -32,6 +33,16 @@ pub struct FlowParams<const D: usize> {
     pub skin: Real,
     /// Largest tolerated relative number-density error before the run is declared unstable.
     pub density_error_limit: Real,
+    /// How the fluid number density is obtained.
+    pub density_method: DensityMethod,
+}
+
+/// Number density by kernel summation (the seeds' form) or by the continuity equation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DensityMethod {
+    Summation,
+    Continuity,
 }
 
 impl<const D: usize> FlowParams<D> {
@@ -71,6 +82,7 @@ pub struct FlowSolver<const D: usize> {
     /// Pressures, fluid then wall (Pa).
     pub pressure: Vec<Real>,
     accel: Vec<Vector<D>>,
+    density_rate: Vec<Real>,
     fluid_neighbors: NeighborList,
     wall_neighbors: NeighborList,
     /// Distance the fastest particle may have covered since the last neighbour build (m).
@@ -99,6 +111,7 @@ impl<const D: usize> FlowSolver<D> {
             number_density: vec![n0; n],
             pressure: vec![params.background_pressure; n],
             accel: vec![Vector::<D>::zeros(); p.n_fluid],
+            density_rate: if params.density_method == DensityMethod::Continuity { vec![0.0; p.n_fluid] } else { Vec::new() },
             fluid_neighbors: NeighborList::default(),
             wall_neighbors: NeighborList::default(),
             travelled: 0.0,
@@ -108,6 +121,9 @@ impl<const D: usize> FlowSolver<D> {
             params,
         };
         solver.rebuild_neighbors()?;
+        if solver.params.density_method == DensityMethod::Summation {
+            solver.sum_number_density();
+        }
         solver.compute_accelerations();
         Ok(solver)
     }
@@ -124,10 +140,23 @@ impl<const D: usize> FlowSolver<D> {
         Ok(())
     }
 
-    /// Density, pressure, wall extrapolation and fluid accelerations at the current state.
-    fn compute_accelerations(&mut self) {
+    fn sum_number_density(&mut self) {
         let nf = self.n_fluid;
         number_density(&mut self.number_density[..nf], &self.positions, &self.fluid_neighbors, &self.kernel, &self.domain);
+    }
+
+    /// Advance the number density over `dt` with the continuity equation.
+    fn integrate_number_density(&mut self, dt: Real) {
+        let nf = self.n_fluid;
+        continuity_rate(&mut self.density_rate, &self.positions, &self.velocity[..nf], &self.fluid_neighbors, &self.kernel, &self.domain);
+        for (n, r) in self.number_density[..nf].iter_mut().zip(&self.density_rate) {
+            *n += dt * r;
+        }
+    }
+
+    /// Pressure, wall extrapolation and fluid accelerations at the current state.
+    fn compute_accelerations(&mut self) {
+        let nf = self.n_fluid;
         let eos = self.eos;
         for (p, &n) in self.pressure[..nf].iter_mut().zip(&self.number_density[..nf]) {
             *p = eos.pressure(n);
@@ -185,6 +214,10 @@ impl<const D: usize> FlowSolver<D> {
         self.travelled += vmax2.sqrt() * dt;
         if 2.0 * self.travelled > self.params.skin {
             self.rebuild_neighbors()?;
+        }
+        match self.params.density_method {
+            DensityMethod::Summation => self.sum_number_density(),
+            DensityMethod::Continuity => self.integrate_number_density(dt),
         }
         self.compute_accelerations();
         for i in 0..nf {
@@ -305,11 +338,13 @@ impl<const D: usize> FlowSolver<D> {
             let s = self.sample(ctl.axis);
             on_sample(self, &s);
             samples.push(s);
+            // Steady when every sample of the last window lies within the tolerance of the
+            // latest one (a plain end-to-end difference would stop at a turning point).
             let n = samples.len();
             if n > ctl.samples_per_window {
                 let now = samples[n - 1].darcy_velocity;
-                let before = samples[n - 1 - ctl.samples_per_window].darcy_velocity;
-                if now != 0.0 && ((now - before) / now).abs() < ctl.tolerance {
+                let window = &samples[n - 1 - ctl.samples_per_window..n - 1];
+                if now != 0.0 && window.iter().all(|s| ((now - s.darcy_velocity) / now).abs() < ctl.tolerance) {
                     return Ok(SteadyOutcome { converged: true, samples });
                 }
             }
@@ -340,6 +375,7 @@ pub struct RunSpec {
     /// Steady-state tolerance on the relative change of the flow rate over one window.
     pub tolerance: Real,
     pub max_steps: usize,
+    pub density_method: DensityMethod,
 }
 
 impl Default for RunSpec {
@@ -353,6 +389,7 @@ impl Default for RunSpec {
             background_pressure_ratio: None,
             tolerance: 1e-4,
             max_steps: 2_000_000,
+            density_method: DensityMethod::Continuity,
         }
     }
 }
@@ -400,6 +437,7 @@ pub fn plan_run<const D: usize>(scene: &Scene<D>, spec: &RunSpec, axis: usize) -
         background_pressure: spec.background_pressure_ratio.unwrap_or(if expected_reynolds(g, l, nu) > 1.0 { 0.05 } else { 0.0 }) * spec.density * c * c,
         skin: 0.3 * h,
         density_error_limit: 0.1,
+        density_method: spec.density_method,
     };
     let ctl = SteadyControl { tolerance: spec.tolerance, window: 0.1 * l * l / nu, max_steps: spec.max_steps, axis, samples_per_window: 10 };
     (params, ctl)

@@ -1,0 +1,130 @@
+//! `porekit flow` arguments. Every flag has a config-file key of the same name.
+
+use crate::pipeline::flow::FlowSettings;
+use crate::solvers::flow::{DensityMethod, RunSpec};
+use anyhow::{bail, Context};
+use clap::Args;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+#[derive(Args, Debug, Default, Clone, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub struct FlowArgs {
+    #[arg(skip)]
+    #[serde(skip)]
+    pub scene: PathBuf,
+    /// Output directory (flow.json, history.csv, state.h5, flow.vtu).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Drive axis x|y|z, or `all` for the permeability tensor; default: the scene's flow axis.
+    #[arg(long)]
+    pub axis: Option<String>,
+    /// TOML file whose keys are these flags' names.
+    #[arg(long)]
+    #[serde(skip)]
+    pub config: Option<PathBuf>,
+    /// Relative change of the flow rate over one window that counts as steady; default 1e-4.
+    #[arg(long)]
+    pub tolerance: Option<f64>,
+    /// Step cap; default 2e6.
+    #[arg(long)]
+    pub max_steps: Option<usize>,
+    /// Fluid density (kg/m^3); default 1000 (water).
+    #[arg(long)]
+    pub density: Option<f64>,
+    /// Dynamic viscosity (Pa s); default 1e-3 (water).
+    #[arg(long)]
+    pub viscosity: Option<f64>,
+    /// Body acceleration along the axis (m/s^2); default: chosen for a pore Reynolds number of 0.01.
+    #[arg(long)]
+    pub acceleration: Option<f64>,
+    /// Target pore Reynolds number for the automatic drive; default 0.01.
+    #[arg(long)]
+    pub reynolds: Option<f64>,
+    /// Sound speed (m/s); default from Morris et al.'s rules.
+    #[arg(long)]
+    pub sound_speed: Option<f64>,
+    /// Background pressure as a fraction of rho c^2; default 0.05 above Re 1, else 0.
+    #[arg(long)]
+    pub background_pressure: Option<f64>,
+    /// Number density by `continuity` (default) or `summation`.
+    #[arg(long)]
+    pub density_method: Option<String>,
+    /// Write the final velocity field as flow.vtu (flow-<axis>.vtu with --axis all).
+    #[arg(long)]
+    #[serde(default)]
+    pub vtk: bool,
+}
+
+impl FlowArgs {
+    pub fn resolve(&self) -> anyhow::Result<FlowSettings> {
+        let mut a = self.clone();
+        if let Some(cfg) = &self.config {
+            let text = std::fs::read_to_string(cfg).with_context(|| format!("cannot read config file {}", cfg.display()))?;
+            let file: FlowArgs = toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
+            a = a.or(file);
+        }
+        let output = a.output.clone().context("no output directory: give -o DIR")?;
+        let mut spec = RunSpec::default();
+        let positive = |name: &str, v: Option<f64>| -> anyhow::Result<Option<f64>> {
+            match v {
+                Some(x) if !(x.is_finite() && x > 0.0) => bail!("--{name} must be a positive number, got {x}"),
+                other => Ok(other),
+            }
+        };
+        if let Some(v) = positive("density", a.density)? {
+            spec.density = v;
+        }
+        if let Some(v) = positive("viscosity", a.viscosity)? {
+            spec.viscosity = v;
+        }
+        spec.acceleration = positive("acceleration", a.acceleration)?;
+        if let Some(v) = positive("reynolds", a.reynolds)? {
+            spec.target_reynolds = v;
+        }
+        spec.sound_speed = positive("sound-speed", a.sound_speed)?;
+        if let Some(v) = a.background_pressure {
+            if !(0.0..=1.0).contains(&v) {
+                bail!("--background-pressure must lie in [0, 1] (a fraction of rho c^2), got {v}");
+            }
+            spec.background_pressure_ratio = Some(v);
+        }
+        if let Some(t) = a.tolerance {
+            if !(t > 0.0 && t < 1.0) {
+                bail!("--tolerance must lie in (0, 1), got {t}");
+            }
+            spec.tolerance = t;
+        }
+        if let Some(m) = a.max_steps {
+            if m == 0 {
+                bail!("--max-steps must be at least 1");
+            }
+            spec.max_steps = m;
+        }
+        spec.density_method = match a.density_method.as_deref() {
+            None | Some("continuity") => DensityMethod::Continuity,
+            Some("summation") => DensityMethod::Summation,
+            Some(other) => bail!("--density-method must be continuity or summation, got {other:?}"),
+        };
+        Ok(FlowSettings { scene: a.scene.clone(), output, axis: a.axis.clone(), spec, vtk: a.vtk })
+    }
+
+    fn or(self, o: FlowArgs) -> FlowArgs {
+        FlowArgs {
+            scene: self.scene,
+            output: self.output.or(o.output),
+            axis: self.axis.or(o.axis),
+            config: self.config,
+            tolerance: self.tolerance.or(o.tolerance),
+            max_steps: self.max_steps.or(o.max_steps),
+            density: self.density.or(o.density),
+            viscosity: self.viscosity.or(o.viscosity),
+            acceleration: self.acceleration.or(o.acceleration),
+            reynolds: self.reynolds.or(o.reynolds),
+            sound_speed: self.sound_speed.or(o.sound_speed),
+            background_pressure: self.background_pressure.or(o.background_pressure),
+            density_method: self.density_method.or(o.density_method),
+            vtk: self.vtk || o.vtk,
+        }
+    }
+}
