@@ -43,12 +43,26 @@ fn main() {
         let mut data = Vec::with_capacity(n * n);
         for y in 0..n {
             for x in 0..n {
-                data.push(if p.distance(&Vector::<2>::new(x as f64 + 0.5, y as f64 + 0.5)) < 0.0 { 255 } else { 0 });
+                data.push(
+                    if p.distance(&Vector::<2>::new(x as f64 + 0.5, y as f64 + 0.5)) < 0.0 {
+                        255
+                    } else {
+                        0
+                    },
+                );
             }
         }
         (vec![n, n], data)
     };
-    let img = RawImage { dims, data, bits: 8 };
-    if three_d { write_tiff_stack(out, &img).unwrap() } else { write_png(out, &img).unwrap() }
+    let img = RawImage {
+        dims,
+        data,
+        bits: 8,
+    };
+    if three_d {
+        write_tiff_stack(out, &img).unwrap()
+    } else {
+        write_png(out, &img).unwrap()
+    }
     println!("wrote {} ({} voxels)", out.display(), img.data.len());
 }

@@ -8,6 +8,10 @@
 //! `analysis`) never open files; `io` is the only user of the image, HDF5 and VTK crates;
 //! `pipeline` glues io and numerics; `cli` parses arguments into parameter structs.
 
+// Numerical kernels index several arrays by the same particle or axis index, and physics
+// terms take the fields they read as separate arguments: both are clearer as written.
+#![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
+
 pub mod cli;
 pub mod geometry;
 pub mod io;

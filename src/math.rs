@@ -94,7 +94,11 @@ mod tests {
 
     #[test]
     fn min_image_and_wrap_respect_periodic_axes() {
-        let d = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::new(10.0, 4.0), [true, false]);
+        let d = Domain::<2>::new(
+            Vector::<2>::zeros(),
+            Vector::<2>::new(10.0, 4.0),
+            [true, false],
+        );
         let m = d.min_image(Vector::<2>::new(9.0, 3.5));
         assert!((m[0] + 1.0).abs() < 1e-12 && (m[1] - 3.5).abs() < 1e-12);
         let w = d.wrap(Vector::<2>::new(-0.5, 7.0));

@@ -12,7 +12,12 @@ const DX: f64 = 0.5;
 const NU: f64 = 0.25;
 
 fn spec(g: f64) -> RunSpec {
-    RunSpec { density: 1.0, viscosity: NU, acceleration: Some(g), ..RunSpec::default() }
+    RunSpec {
+        density: 1.0,
+        viscosity: NU,
+        acceleration: Some(g),
+        ..RunSpec::default()
+    }
 }
 
 /// Steady Darcy velocity along x and whether the run converged.
@@ -30,9 +35,15 @@ fn slit_table1_mean_velocity_and_permeability() {
         let (u, converged, steps) = steady(&scene, &spec(g));
         // Porosity 1: the domain is the open slit, so U_D is the mean velocity.
         let k = NU * u / g;
-        eprintln!("g={g}: u={u:.5} (ref {u_ref}), k={k:.4} (ref 12), error {:+.3} %, {steps} steps", 100.0 * (k / 12.0 - 1.0));
+        eprintln!(
+            "g={g}: u={u:.5} (ref {u_ref}), k={k:.4} (ref 12), error {:+.3} %, {steps} steps",
+            100.0 * (k / 12.0 - 1.0)
+        );
         assert!(converged);
-        assert!((u / u_ref - 1.0).abs() < 0.01, "mean velocity {u} vs {u_ref}");
+        assert!(
+            (u / u_ref - 1.0).abs() < 0.01,
+            "mean velocity {u} vs {u_ref}"
+        );
         assert!((k / 12.0 - 1.0).abs() < 0.01, "k {k} vs 12");
     }
 }
@@ -43,7 +54,9 @@ fn startup(y: f64, t: f64, g: f64) -> f64 {
     for n in 0..200 {
         let m = (2 * n + 1) as f64;
         let pi = std::f64::consts::PI;
-        u -= 4.0 * g * B * B / (NU * pi.powi(3) * m.powi(3)) * (m * pi * y / B).sin() * (-(m * m) * pi * pi * NU * t / (B * B)).exp();
+        u -= 4.0 * g * B * B / (NU * pi.powi(3) * m.powi(3))
+            * (m * pi * y / B).sin()
+            * (-(m * m) * pi * pi * NU * t / (B * B)).exp();
     }
     u
 }
@@ -59,9 +72,14 @@ fn slit_startup_matches_series() {
         let t = tau * B * B / NU;
         solver.advance_to(t).unwrap();
         let n = solver.n_fluid;
-        let sq: f64 = (0..n).map(|i| (solver.velocity[i][0] - startup(solver.positions[i][1], t, g)).powi(2)).sum();
+        let sq: f64 = (0..n)
+            .map(|i| (solver.velocity[i][0] - startup(solver.positions[i][1], t, g)).powi(2))
+            .sum();
         let rms = (sq / n as f64).sqrt() / u_max;
-        eprintln!("nu t/b^2 = {tau}: RMS profile error {:.3} % of u_max", 100.0 * rms);
+        eprintln!(
+            "nu t/b^2 = {tau}: RMS profile error {:.3} % of u_max",
+            100.0 * rms
+        );
         assert!(rms < 0.02, "profile error {rms} at nu t/b^2 = {tau}");
     }
 }
@@ -74,7 +92,10 @@ fn stokes_permeability_is_linear_in_the_drive() {
     let (u1, c1, _) = steady(&scene, &spec(g));
     let (u4, c4, _) = steady(&scene, &spec(4.0 * g));
     let (k1, k4) = (NU * u1 / g, NU * u4 / (4.0 * g));
-    eprintln!("k(g) = {k1:.5}, k(4g) = {k4:.5}, change {:.4} %", 100.0 * (k4 / k1 - 1.0));
+    eprintln!(
+        "k(g) = {k1:.5}, k(4g) = {k4:.5}, change {:.4} %",
+        100.0 * (k4 / k1 - 1.0)
+    );
     assert!(c1 && c4);
     assert!((k4 / k1 - 1.0).abs() < 0.005);
     assert!((k1 / 12.0 - 1.0).abs() < 0.01, "Stokes k {k1} vs 12");

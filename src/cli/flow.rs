@@ -60,15 +60,22 @@ impl FlowArgs {
     pub fn resolve(&self) -> anyhow::Result<FlowSettings> {
         let mut a = self.clone();
         if let Some(cfg) = &self.config {
-            let text = std::fs::read_to_string(cfg).with_context(|| format!("cannot read config file {}", cfg.display()))?;
-            let file: FlowArgs = toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
+            let text = std::fs::read_to_string(cfg)
+                .with_context(|| format!("cannot read config file {}", cfg.display()))?;
+            let file: FlowArgs =
+                toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
             a = a.or(file);
         }
-        let output = a.output.clone().context("no output directory: give -o DIR")?;
+        let output = a
+            .output
+            .clone()
+            .context("no output directory: give -o DIR")?;
         let mut spec = RunSpec::default();
         let positive = |name: &str, v: Option<f64>| -> anyhow::Result<Option<f64>> {
             match v {
-                Some(x) if !(x.is_finite() && x > 0.0) => bail!("--{name} must be a positive number, got {x}"),
+                Some(x) if !(x.is_finite() && x > 0.0) => {
+                    bail!("--{name} must be a positive number, got {x}")
+                }
                 other => Ok(other),
             }
         };
@@ -106,7 +113,13 @@ impl FlowArgs {
             Some("summation") => DensityMethod::Summation,
             Some(other) => bail!("--density-method must be continuity or summation, got {other:?}"),
         };
-        Ok(FlowSettings { scene: a.scene.clone(), output, axis: a.axis.clone(), spec, vtk: a.vtk })
+        Ok(FlowSettings {
+            scene: a.scene.clone(),
+            output,
+            axis: a.axis.clone(),
+            spec,
+            vtk: a.vtk,
+        })
     }
 
     fn or(self, o: FlowArgs) -> FlowArgs {

@@ -81,22 +81,32 @@ impl MeshArgs {
     pub fn resolve(&self) -> anyhow::Result<MeshSettings> {
         let mut a = self.clone();
         if let Some(cfg) = &self.config {
-            let text = std::fs::read_to_string(cfg).with_context(|| format!("cannot read config file {}", cfg.display()))?;
-            let file: MeshArgs = toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
+            let text = std::fs::read_to_string(cfg)
+                .with_context(|| format!("cannot read config file {}", cfg.display()))?;
+            let file: MeshArgs =
+                toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
             a = a.or(file);
         }
-        let output = a.output.clone().context("no output file: give -o scene.h5 (or `output` in the config file)")?;
+        let output = a
+            .output
+            .clone()
+            .context("no output file: give -o scene.h5 (or `output` in the config file)")?;
         let input = match (&a.image, &a.packing) {
             (Some(_), Some(_)) => bail!("give either --image or --packing, not both"),
             (None, None) => bail!("no input: give --image PATH or --packing FILE.toml"),
             (None, Some(p)) => Input::Packing(p.clone()),
             (Some(path), None) => {
-                let voxel_size = a.voxel_size.context("--voxel-size (m) is required for image input")?;
+                let voxel_size = a
+                    .voxel_size
+                    .context("--voxel-size (m) is required for image input")?;
                 if !(voxel_size.is_finite() && voxel_size > 0.0) {
                     bail!("--voxel-size must be a positive length in metres, got {voxel_size}");
                 }
                 let raw = match (&a.dims, &a.dtype) {
-                    (Some(d), t) => Some((parse_list(d, "--dims")?, parse_dtype(t.as_deref().unwrap_or("u8"))?)),
+                    (Some(d), t) => Some((
+                        parse_list(d, "--dims")?,
+                        parse_dtype(t.as_deref().unwrap_or("u8"))?,
+                    )),
                     (None, Some(_)) => bail!("--dtype needs --dims (raw images only)"),
                     (None, None) => None,
                 };
@@ -105,7 +115,14 @@ impl MeshArgs {
                 if !(ppv.is_finite() && ppv > 0.0) {
                     bail!("--particles-per-voxel must be positive, got {ppv}");
                 }
-                Input::Image { path: path.clone(), raw, voxel_size, solid_values: a.solid_value.clone(), crop, particles_per_voxel: ppv }
+                Input::Image {
+                    path: path.clone(),
+                    raw,
+                    voxel_size,
+                    solid_values: a.solid_value.clone(),
+                    crop,
+                    particles_per_voxel: ppv,
+                }
             }
         };
         let lateral = match a.lateral.as_deref().unwrap_or("walls") {
@@ -115,9 +132,17 @@ impl MeshArgs {
         };
         let kernel = match &a.kernel {
             None => KernelKind::WendlandC2,
-            Some(k) => KernelKind::parse(k).with_context(|| format!("--kernel must be wendland-c2, quintic or cubic, got {k:?}"))?,
+            Some(k) => KernelKind::parse(k).with_context(|| {
+                format!("--kernel must be wendland-c2, quintic or cubic, got {k:?}")
+            })?,
         };
-        let smoothing_ratio = a.smoothing_ratio.unwrap_or(if kernel == KernelKind::Quintic { 1.0 } else { 1.3 });
+        let smoothing_ratio = a
+            .smoothing_ratio
+            .unwrap_or(if kernel == KernelKind::Quintic {
+                1.0
+            } else {
+                1.3
+            });
         if !(smoothing_ratio > 0.5 && smoothing_ratio <= 3.0) {
             bail!("--smoothing-ratio must lie in (0.5, 3], got {smoothing_ratio}");
         }
@@ -151,7 +176,11 @@ impl MeshArgs {
             output: self.output.or(other.output),
             vtk: self.vtk.or(other.vtk),
             voxel_size: self.voxel_size.or(other.voxel_size),
-            solid_value: if self.solid_value.is_empty() { other.solid_value } else { self.solid_value },
+            solid_value: if self.solid_value.is_empty() {
+                other.solid_value
+            } else {
+                self.solid_value
+            },
             crop: self.crop.or(other.crop),
             dims: self.dims.or(other.dims),
             dtype: self.dtype.or(other.dtype),
@@ -170,12 +199,19 @@ impl MeshArgs {
 
 /// Check a flow axis name against the dimension (used once the dimension is known).
 pub fn flow_axis_index(text: &str, dim: usize) -> anyhow::Result<usize> {
-    parse_axis(text, dim).with_context(|| format!("--flow-axis must be one of x, y{} for a {dim}D input, got {text:?}", if dim == 3 { ", z" } else { "" }))
+    parse_axis(text, dim).with_context(|| {
+        format!(
+            "--flow-axis must be one of x, y{} for a {dim}D input, got {text:?}",
+            if dim == 3 { ", z" } else { "" }
+        )
+    })
 }
 
 fn parse_list(text: &str, flag: &str) -> anyhow::Result<Vec<usize>> {
     let v: Result<Vec<usize>, _> = text.split(',').map(|s| s.trim().parse::<usize>()).collect();
-    let v = v.map_err(|_| anyhow::anyhow!("{flag} must be comma-separated positive integers, got {text:?}"))?;
+    let v = v.map_err(|_| {
+        anyhow::anyhow!("{flag} must be comma-separated positive integers, got {text:?}")
+    })?;
     if !(2..=3).contains(&v.len()) || v.contains(&0) {
         bail!("{flag} needs 2 or 3 positive sizes, got {text:?}");
     }
@@ -192,12 +228,16 @@ fn parse_dtype(text: &str) -> anyhow::Result<crate::io::image::RawDtype> {
 
 /// `x0:x1,y0:y1[,z0:z1]` -> half-open voxel ranges.
 fn parse_crop(text: &str) -> anyhow::Result<Vec<(usize, usize)>> {
-    let bad = || anyhow::anyhow!("--crop must look like x0:x1,y0:y1[,z0:z1] with x0 < x1, got {text:?}");
+    let bad =
+        || anyhow::anyhow!("--crop must look like x0:x1,y0:y1[,z0:z1] with x0 < x1, got {text:?}");
     let ranges = text
         .split(',')
         .map(|part| {
             let (a, b) = part.split_once(':').ok_or_else(bad)?;
-            let (a, b): (usize, usize) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+            let (a, b): (usize, usize) = (
+                a.trim().parse().map_err(|_| bad())?,
+                b.trim().parse().map_err(|_| bad())?,
+            );
             if a >= b {
                 return Err(bad());
             }
@@ -223,8 +263,12 @@ mod tests {
 
     #[test]
     fn flags_override_config_keys() {
-        let flags = MeshArgs { voxel_size: Some(2.0), ..Default::default() };
-        let file: MeshArgs = toml::from_str("voxel-size = 1.0\nimage = \"a.png\"\noutput = \"o.h5\"").unwrap();
+        let flags = MeshArgs {
+            voxel_size: Some(2.0),
+            ..Default::default()
+        };
+        let file: MeshArgs =
+            toml::from_str("voxel-size = 1.0\nimage = \"a.png\"\noutput = \"o.h5\"").unwrap();
         let merged = flags.or(file);
         assert_eq!(merged.voxel_size, Some(2.0));
         assert_eq!(merged.image.as_deref(), Some(std::path::Path::new("a.png")));

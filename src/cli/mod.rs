@@ -11,7 +11,11 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
-#[command(name = "porekit", version, about = "Digital rock physics with SPH: particle scenes, permeability, relative permeability")]
+#[command(
+    name = "porekit",
+    version,
+    about = "Digital rock physics with SPH: particle scenes, permeability, relative permeability"
+)]
 pub struct Cli {
     /// More output (debug).
     #[arg(short, long, global = true)]
@@ -58,9 +62,17 @@ pub struct FlowCommand {
 /// Parse the command line and run it.
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
-    crate::log::set_level(if cli.quiet { 0 } else if cli.verbose { 2 } else { 1 });
+    crate::log::set_level(if cli.quiet {
+        0
+    } else if cli.verbose {
+        2
+    } else {
+        1
+    });
     if let Some(n) = cli.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(n).build_global()?;
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()?;
     }
     match cli.command {
         Command::Mesh(args) => crate::pipeline::mesh::run(&args.resolve()?),

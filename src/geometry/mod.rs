@@ -93,7 +93,11 @@ impl<const D: usize> LevelSet<D> for GridLevelSet<D> {
             for a in 0..D {
                 if corner >> a & 1 == 1 {
                     weight *= frac[a];
-                    idx[a] = if self.periodic[a] { (idx[a] + 1) % self.dims[a] } else { (idx[a] + 1).min(self.dims[a] - 1) };
+                    idx[a] = if self.periodic[a] {
+                        (idx[a] + 1) % self.dims[a]
+                    } else {
+                        (idx[a] + 1).min(self.dims[a] - 1)
+                    };
                 } else {
                     weight *= 1.0 - frac[a];
                 }
@@ -130,7 +134,11 @@ impl<const D: usize> LevelSet<D> for SceneGeometry<'_, D> {
         let (s0, s1) = self.sample_range;
         // Positive in the buffers, negative inside the sample slab.
         let outside_slab = (s0 - x[a]).max(x[a] - s1);
-        let mut phi = if outside_slab > 0.0 { outside_slab.max(self.sample.distance(&x)) } else { self.sample.distance(&x).max(outside_slab) };
+        let mut phi = if outside_slab > 0.0 {
+            outside_slab.max(self.sample.distance(&x))
+        } else {
+            self.sample.distance(&x).max(outside_slab)
+        };
         for b in 0..D {
             if !self.domain.periodic[b] {
                 phi = phi.min((x[b] - self.domain.min[b]).min(self.domain.max[b] - x[b]));
@@ -194,7 +202,13 @@ mod tests {
                 values.push((i as Real + 0.5) * cell - 2.3);
             }
         }
-        let ls = GridLevelSet::<2> { origin: Vector::<2>::zeros(), cell, dims, periodic: [false; 2], values };
+        let ls = GridLevelSet::<2> {
+            origin: Vector::<2>::zeros(),
+            cell,
+            dims,
+            periodic: [false; 2],
+            values,
+        };
         let x = Vector::<2>::new(1.87, 1.1);
         assert!((ls.distance(&x) - (1.87 - 2.3)).abs() < 1e-12);
         let n = ls.normal(&x);

@@ -29,7 +29,10 @@ pub struct SphereArray<const D: usize> {
 
 impl<const D: usize> LevelSet<D> for SphereArray<D> {
     fn distance(&self, x: &Vector<D>) -> Real {
-        self.centres.iter().map(|c| self.domain.min_image(x - c).norm() - self.radius).fold(Real::INFINITY, Real::min)
+        self.centres
+            .iter()
+            .map(|c| self.domain.min_image(x - c).norm() - self.radius)
+            .fold(Real::INFINITY, Real::min)
     }
     fn gradient_step(&self) -> Real {
         1e-3 * self.radius

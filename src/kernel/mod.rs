@@ -39,9 +39,13 @@ impl KernelKind {
     }
 
     pub fn parse(text: &str) -> Option<Self> {
-        [KernelKind::WendlandC2, KernelKind::Quintic, KernelKind::Cubic]
-            .into_iter()
-            .find(|k| k.name() == text.trim())
+        [
+            KernelKind::WendlandC2,
+            KernelKind::Quintic,
+            KernelKind::Cubic,
+        ]
+        .into_iter()
+        .find(|k| k.name() == text.trim())
     }
 
     /// Normalisation `sigma_d` of `f(q)` in `dim` dimensions (2 or 3).
@@ -71,7 +75,10 @@ impl KernelKind {
             }
             KernelKind::Cubic => {
                 if q < 1.0 {
-                    (1.0 - 1.5 * q * q + 0.75 * q * q * q, -3.0 * q + 2.25 * q * q)
+                    (
+                        1.0 - 1.5 * q * q + 0.75 * q * q * q,
+                        -3.0 * q + 2.25 * q * q,
+                    )
                 } else if q < 2.0 {
                     let t = 2.0 - q;
                     (0.25 * t * t * t, -0.75 * t * t)
@@ -154,7 +161,11 @@ impl Kernel {
 mod tests {
     use super::*;
 
-    const KINDS: [KernelKind; 3] = [KernelKind::WendlandC2, KernelKind::Quintic, KernelKind::Cubic];
+    const KINDS: [KernelKind; 3] = [
+        KernelKind::WendlandC2,
+        KernelKind::Quintic,
+        KernelKind::Cubic,
+    ];
 
     /// Radial quadrature of W over the plane / space: must be 1.
     fn integral(k: &Kernel, dim: usize) -> Real {
@@ -163,7 +174,11 @@ mod tests {
         (0..n)
             .map(|i| {
                 let r = (i as Real + 0.5) * dr;
-                let shell = if dim == 2 { 2.0 * PI * r } else { 4.0 * PI * r * r };
+                let shell = if dim == 2 {
+                    2.0 * PI * r
+                } else {
+                    4.0 * PI * r * r
+                };
                 k.w(r) * shell * dr
             })
             .sum()
@@ -188,7 +203,10 @@ mod tests {
                 let r = i as Real * k.support / 60.0;
                 let e = 1e-6;
                 let fd = (k.w(r + e) - k.w(r - e)) / (2.0 * e);
-                assert!((fd - k.dw_dr(r)).abs() < 1e-6 * (1.0 + fd.abs()), "{kind:?} r={r}");
+                assert!(
+                    (fd - k.dw_dr(r)).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "{kind:?} r={r}"
+                );
             }
             assert_eq!(k.w(k.support * 1.0001), 0.0);
         }
@@ -198,12 +216,36 @@ mod tests {
     #[test]
     fn lattice_sums_match_reference_table() {
         let table: [(KernelKind, usize, [Real; 5]); 6] = [
-            (KernelKind::WendlandC2, 2, [1.0376, 1.0180, 1.0105, 1.0051, 1.0012]),
-            (KernelKind::WendlandC2, 3, [1.0338, 1.0175, 1.0095, 1.0031, 1.0005]),
-            (KernelKind::Cubic, 2, [1.0009, 0.9998, 0.9999, 1.0034, 1.0000]),
-            (KernelKind::Cubic, 3, [1.0000, 1.0008, 0.9973, 1.0018, 1.0001]),
-            (KernelKind::Quintic, 2, [1.0001, 0.9999, 1.0000, 1.0002, 1.0000]),
-            (KernelKind::Quintic, 3, [1.0000, 1.0000, 0.9999, 1.0001, 1.0000]),
+            (
+                KernelKind::WendlandC2,
+                2,
+                [1.0376, 1.0180, 1.0105, 1.0051, 1.0012],
+            ),
+            (
+                KernelKind::WendlandC2,
+                3,
+                [1.0338, 1.0175, 1.0095, 1.0031, 1.0005],
+            ),
+            (
+                KernelKind::Cubic,
+                2,
+                [1.0009, 0.9998, 0.9999, 1.0034, 1.0000],
+            ),
+            (
+                KernelKind::Cubic,
+                3,
+                [1.0000, 1.0008, 0.9973, 1.0018, 1.0001],
+            ),
+            (
+                KernelKind::Quintic,
+                2,
+                [1.0001, 0.9999, 1.0000, 1.0002, 1.0000],
+            ),
+            (
+                KernelKind::Quintic,
+                3,
+                [1.0000, 1.0000, 0.9999, 1.0001, 1.0000],
+            ),
         ];
         for (kind, dim, sums) in table {
             for (ratio, expect) in [1.0, 1.2, 1.3, 1.5, 2.0].into_iter().zip(sums) {
@@ -225,8 +267,14 @@ mod tests {
                         }
                     }
                 }
-                assert!((s - expect).abs() < 1.0e-4, "{kind:?} {dim}D h/dx={ratio}: {s} vs {expect}");
-                assert!(grad.iter().all(|g| g.abs() < 1e-12), "gradient sum not zero");
+                assert!(
+                    (s - expect).abs() < 1.0e-4,
+                    "{kind:?} {dim}D h/dx={ratio}: {s} vs {expect}"
+                );
+                assert!(
+                    grad.iter().all(|g| g.abs() < 1e-12),
+                    "gradient sum not zero"
+                );
             }
         }
     }

@@ -6,7 +6,12 @@ use std::collections::VecDeque;
 /// Face-connected (4/6-neighbour) clusters of `pore` on a grid (x fastest). Lateral axes wrap
 /// where periodic; the flow axis never wraps, so a kept cluster spans the sample from the
 /// inlet face to the outlet face (it then percolates through the periodic image as well).
-pub fn percolating(pore: &[bool], dims: &[usize], periodic: &[bool], flow_axis: usize) -> Vec<bool> {
+pub fn percolating(
+    pore: &[bool],
+    dims: &[usize],
+    periodic: &[bool],
+    flow_axis: usize,
+) -> Vec<bool> {
     let n = pore.len();
     let dim = dims.len();
     let strides: Vec<usize> = (0..dim).map(|a| dims[..a].iter().product()).collect();
@@ -49,7 +54,10 @@ pub fn percolating(pore: &[bool], dims: &[usize], periodic: &[bool], flow_axis: 
         }
         keep_label.push(touches_inlet && touches_outlet);
     }
-    label.iter().map(|&l| l != u32::MAX && keep_label[l as usize]).collect()
+    label
+        .iter()
+        .map(|&l| l != u32::MAX && keep_label[l as usize])
+        .collect()
 }
 
 #[cfg(test)]

@@ -28,8 +28,14 @@ pub struct MeshParams<const D: usize> {
 
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
-    #[error("domain edge {axis} = {length} m is not a whole number of particle spacings ({spacing} m)")]
-    NotMultipleOfSpacing { axis: char, length: Real, spacing: Real },
+    #[error(
+        "domain edge {axis} = {length} m is not a whole number of particle spacings ({spacing} m)"
+    )]
+    NotMultipleOfSpacing {
+        axis: char,
+        length: Real,
+        spacing: Real,
+    },
     #[error("the geometry has no pore space inside the domain")]
     NoPore,
     #[error("no pore space connects the two faces normal to the flow axis {axis} (every pore is isolated); nothing can flow")]
@@ -75,14 +81,24 @@ impl<const D: usize> Lattice<D> {
             let length = domain.max[a] - domain.min[a];
             let n = (length / spacing).round();
             if (n * spacing - length).abs() > 1e-6 * spacing || n < 1.0 {
-                return Err(MeshError::NotMultipleOfSpacing { axis: axis_name(a), length, spacing });
+                return Err(MeshError::NotMultipleOfSpacing {
+                    axis: axis_name(a),
+                    length,
+                    spacing,
+                });
             }
             let p = if domain.periodic[a] { 0 } else { pad };
             first[a] = -(p as i64);
             dims[a] = n as usize + 2 * p;
             inner[a] = n as usize;
         }
-        Ok(Self { first, dims, inner, origin: domain.min, spacing })
+        Ok(Self {
+            first,
+            dims,
+            inner,
+            origin: domain.min,
+            spacing,
+        })
     }
 
     fn len(&self) -> usize {
@@ -113,7 +129,10 @@ impl<const D: usize> Lattice<D> {
 }
 
 /// Seed, connect, relax and trim the particles of a scene.
-pub fn build_particles<const D: usize>(geometry: &dyn LevelSet<D>, params: &MeshParams<D>) -> Result<MeshOutput<D>, MeshError> {
+pub fn build_particles<const D: usize>(
+    geometry: &dyn LevelSet<D>,
+    params: &MeshParams<D>,
+) -> Result<MeshOutput<D>, MeshError> {
     let dx = params.spacing;
     let reach = params.kernel.support;
     let band = params.relax.band * dx;
@@ -124,7 +143,10 @@ pub fn build_particles<const D: usize>(geometry: &dyn LevelSet<D>, params: &Mesh
 
     let t = Instant::now();
     let lattice = Lattice::new(&params.domain, dx, pad)?;
-    let phi: Vec<Real> = (0..lattice.len()).into_par_iter().map(|i| geometry.distance(&lattice.position(lattice.coords(i)))).collect();
+    let phi: Vec<Real> = (0..lattice.len())
+        .into_par_iter()
+        .map(|i| geometry.distance(&lattice.position(lattice.coords(i))))
+        .collect();
     let (mut n_inside, mut n_pore) = (0usize, 0usize);
     for (i, &p) in phi.iter().enumerate() {
         if lattice.inside_domain(lattice.coords(i)) {
@@ -139,10 +161,17 @@ pub fn build_particles<const D: usize>(geometry: &dyn LevelSet<D>, params: &Mesh
 
     let t = Instant::now();
     let pore: Vec<bool> = phi.iter().map(|&p| p > 0.0).collect();
-    let connected = connectivity::percolating(&pore, &lattice.dims, &params.domain.periodic, params.flow_axis);
+    let connected = connectivity::percolating(
+        &pore,
+        &lattice.dims,
+        &params.domain.periodic,
+        params.flow_axis,
+    );
     let n_connected = connected.iter().filter(|&&c| c).count();
     if n_connected == 0 {
-        return Err(MeshError::NoConnectedPore { axis: axis_name(params.flow_axis) });
+        return Err(MeshError::NoConnectedPore {
+            axis: axis_name(params.flow_axis),
+        });
     }
     timings.connectivity = t.elapsed().as_secs_f64();
 
@@ -163,7 +192,15 @@ pub fn build_particles<const D: usize>(geometry: &dyn LevelSet<D>, params: &Mesh
     drop(phi);
 
     let t = Instant::now();
-    let relaxed = relax::relax(&mut positions, n_fluid, geometry, &params.domain, &params.kernel, dx, &params.relax)?;
+    let relaxed = relax::relax(
+        &mut positions,
+        n_fluid,
+        geometry,
+        &params.domain,
+        &params.kernel,
+        dx,
+        &params.relax,
+    )?;
     timings.relaxation = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
@@ -181,14 +218,24 @@ pub fn build_particles<const D: usize>(geometry: &dyn LevelSet<D>, params: &Mesh
         })
         .collect();
     let surface_distance: Vec<Real> = positions.par_iter().map(|x| geometry.distance(x)).collect();
-    let normals: Vec<Vector<D>> = positions[n_fluid..].par_iter().map(|x| geometry.normal(x)).collect();
+    let normals: Vec<Vector<D>> = positions[n_fluid..]
+        .par_iter()
+        .map(|x| geometry.normal(x))
+        .collect();
     let solid_all = positions.split_off(n_fluid);
-    let mut particles = ParticleSet::from_parts(positions, solid_all, normals, surface_distance, dx.powi(D as i32));
+    let mut particles = ParticleSet::from_parts(
+        positions,
+        solid_all,
+        normals,
+        surface_distance,
+        dx.powi(D as i32),
+    );
     let n_before = particles.len();
     particles.retain(&keep);
     let solid_dropped = n_before - particles.len();
 
-    let (wall_spread, first_layer_max, first_layer_mean) = wall_quality(&particles, &params.domain, &params.kernel, dx)?;
+    let (wall_spread, first_layer_max, first_layer_mean) =
+        wall_quality(&particles, &params.domain, &params.kernel, dx)?;
     timings.trimming = t.elapsed().as_secs_f64();
 
     let cell_volume = dx.powi(D as i32);
@@ -203,12 +250,24 @@ pub fn build_particles<const D: usize>(geometry: &dyn LevelSet<D>, params: &Mesh
         volume_removed_unconnected: n_pore.saturating_sub(n_connected) as Real * cell_volume,
         connected_porosity: n_connected as Real / n_inside as Real,
     };
-    Ok(MeshOutput { particles, report, lattice_porosity: n_pore as Real / n_inside as Real, timings })
+    Ok(MeshOutput {
+        particles,
+        report,
+        lattice_porosity: n_pore as Real / n_inside as Real,
+        timings,
+    })
 }
 
 /// Build a complete scene (no file involved) from a level set: used by `porekit mesh` and
 /// by validation cases with analytic geometry.
-pub fn build_scene<const D: usize>(geometry: &dyn LevelSet<D>, params: &MeshParams<D>, porosity: Real, voxel_size: Option<Real>, buffer_layers: usize, source: String) -> Result<(crate::scene::Scene<D>, MeshTimings), MeshError> {
+pub fn build_scene<const D: usize>(
+    geometry: &dyn LevelSet<D>,
+    params: &MeshParams<D>,
+    porosity: Real,
+    voxel_size: Option<Real>,
+    buffer_layers: usize,
+    source: String,
+) -> Result<(crate::scene::Scene<D>, MeshTimings), MeshError> {
     let out = build_particles(geometry, params)?;
     let scene = crate::scene::Scene {
         particles: out.particles,
@@ -229,7 +288,12 @@ pub fn build_scene<const D: usize>(geometry: &dyn LevelSet<D>, params: &MeshPara
 /// Relaxation quality: (std/mean of the kernel number density of fluid particles within
 /// kernel reach of a wall; max and mean offset of the first solid layer from half a spacing
 /// below the zero level set, in spacings).
-pub fn wall_quality<const D: usize>(particles: &ParticleSet<D>, domain: &Domain<D>, kernel: &Kernel, dx: Real) -> Result<(Real, Real, Real), MeshError> {
+pub fn wall_quality<const D: usize>(
+    particles: &ParticleSet<D>,
+    domain: &Domain<D>,
+    kernel: &Kernel,
+    dx: Real,
+) -> Result<(Real, Real, Real), MeshError> {
     let pos = &particles.positions;
     let cells = CellList::new(pos, domain, kernel.support)?;
     let near_wall: Vec<Real> = particles
@@ -246,11 +310,20 @@ pub fn wall_quality<const D: usize>(particles: &ParticleSet<D>, domain: &Domain<
         0.0
     } else {
         let mean = near_wall.iter().sum::<Real>() / near_wall.len() as Real;
-        let var = near_wall.iter().map(|n| (n - mean).powi(2)).sum::<Real>() / near_wall.len() as Real;
+        let var =
+            near_wall.iter().map(|n| (n - mean).powi(2)).sum::<Real>() / near_wall.len() as Real;
         var.sqrt() / mean
     };
-    let offsets: Vec<Real> = particles.solid().filter(|&i| particles.surface_distance[i] > -dx).map(|i| ((-particles.surface_distance[i]) - 0.5 * dx).abs() / dx).collect();
+    let offsets: Vec<Real> = particles
+        .solid()
+        .filter(|&i| particles.surface_distance[i] > -dx)
+        .map(|i| ((-particles.surface_distance[i]) - 0.5 * dx).abs() / dx)
+        .collect();
     let max = offsets.iter().copied().fold(0.0, Real::max);
-    let mean = if offsets.is_empty() { 0.0 } else { offsets.iter().sum::<Real>() / offsets.len() as Real };
+    let mean = if offsets.is_empty() {
+        0.0
+    } else {
+        offsets.iter().sum::<Real>() / offsets.len() as Real
+    };
     Ok((spread, max, mean))
 }

@@ -26,7 +26,11 @@ pub struct RelaxParams {
 
 impl Default for RelaxParams {
     fn default() -> Self {
-        Self { max_iterations: 200, tolerance: 2e-3, band: 2.0 }
+        Self {
+            max_iterations: 200,
+            tolerance: 2e-3,
+            band: 2.0,
+        }
     }
 }
 
@@ -51,12 +55,23 @@ pub fn relax<const D: usize>(
         .into_par_iter()
         .filter(|&i| geometry.distance(&positions[i]).abs() < band)
         .collect();
-    crate::debug!("relaxation: {} of {} particles in the band", movable.len(), positions.len());
+    crate::debug!(
+        "relaxation: {} of {} particles in the band",
+        movable.len(),
+        positions.len()
+    );
     if movable.is_empty() || params.max_iterations == 0 {
-        return Ok(Relaxed { iterations: 0, residual: 0.0 });
+        return Ok(Relaxed {
+            iterations: 0,
+            residual: 0.0,
+        });
     }
     let volume = dx.powi(D as i32);
-    let half = std::env::var("RELAX_BOUND").ok().map(|s| s.parse::<f64>().unwrap()).unwrap_or(0.5) * dx;
+    let half = std::env::var("RELAX_BOUND")
+        .ok()
+        .map(|s| s.parse::<f64>().unwrap())
+        .unwrap_or(0.5)
+        * dx;
     // Below one neighbour's worth of imbalance (1/h) the step shrinks with the residue, so a
     // (nearly) perfect lattice stays put instead of amplifying round-off.
     let a_floor = 1.0 / kernel.h;
@@ -91,7 +106,11 @@ pub fn relax<const D: usize>(
                 let mut x = old + 0.5 * dt2 * a;
                 let phi = geometry.distance(&x);
                 // Fluid keeps phi >= dx/2, solid keeps phi <= -dx/2.
-                let push = if i < n_fluid { (half - phi).max(0.0) } else { -(phi + half).max(0.0) };
+                let push = if i < n_fluid {
+                    (half - phi).max(0.0)
+                } else {
+                    -(phi + half).max(0.0)
+                };
                 if push != 0.0 {
                     // On ridges of the distance field (throats narrower than a spacing) the
                     // gradient is weak and the bound cannot be met: leave those particles be.
@@ -121,11 +140,17 @@ pub fn relax<const D: usize>(
         }
         residual = (sum / movable.len() as Real).sqrt() / dx;
         if it % 20 == 0 {
-            crate::debug!("relaxation iteration {it}: rms step {residual:.3e} spacings, max step {:.3e}", step_max.sqrt() / dx);
+            crate::debug!(
+                "relaxation iteration {it}: rms step {residual:.3e} spacings, max step {:.3e}",
+                step_max.sqrt() / dx
+            );
         }
         if residual < params.tolerance {
             break;
         }
     }
-    Ok(Relaxed { iterations, residual })
+    Ok(Relaxed {
+        iterations,
+        residual,
+    })
 }

@@ -31,20 +31,32 @@ pub struct CellList<const D: usize> {
 #[derive(Debug, thiserror::Error)]
 pub enum NeighborError {
     #[error("periodic edge {axis} of length {length} is shorter than twice the interaction range {radius}; enlarge the domain")]
-    PeriodTooShort { axis: char, length: Real, radius: Real },
+    PeriodTooShort {
+        axis: char,
+        length: Real,
+        radius: Real,
+    },
 }
 
 impl<const D: usize> CellList<D> {
     /// Bin `positions` for searches up to `radius`. Periodic axes span the domain; other
     /// axes span the particles' bounding box (walls may lie outside the domain).
-    pub fn new(positions: &[Vector<D>], domain: &Domain<D>, radius: Real) -> Result<Self, NeighborError> {
+    pub fn new(
+        positions: &[Vector<D>],
+        domain: &Domain<D>,
+        radius: Real,
+    ) -> Result<Self, NeighborError> {
         let mut lo = domain.min;
         let mut hi = domain.max;
         for a in 0..D {
             if domain.periodic[a] {
                 let length = domain.max[a] - domain.min[a];
                 if length < 2.0 * radius {
-                    return Err(NeighborError::PeriodTooShort { axis: crate::math::axis_name(a), length, radius });
+                    return Err(NeighborError::PeriodTooShort {
+                        axis: crate::math::axis_name(a),
+                        length,
+                        radius,
+                    });
                 }
             } else {
                 for p in positions {
@@ -98,7 +110,10 @@ impl<const D: usize> CellList<D> {
     /// Counting sort of particle indices by cell (stable: index order within a cell).
     fn bin(&mut self, positions: &[Vector<D>]) {
         let n_cells: usize = self.dims.iter().product();
-        let cells: Vec<u32> = positions.par_iter().map(|x| self.flat(self.cell_of(x)) as u32).collect();
+        let cells: Vec<u32> = positions
+            .par_iter()
+            .map(|x| self.flat(self.cell_of(x)) as u32)
+            .collect();
         let mut start = vec![0u32; n_cells + 1];
         for &c in &cells {
             start[c as usize + 1] += 1;
@@ -146,14 +161,18 @@ impl<const D: usize> CellList<D> {
         let x = &self.domain.wrap(*x);
         let c = self.cell_of(x);
         // Minimum images are needed only where the stencil crosses a periodic edge.
-        let wraps = (0..D).any(|a| self.domain.periodic[a] && (c[a] < REACH || c[a] + REACH >= self.dims[a]));
+        let wraps = (0..D)
+            .any(|a| self.domain.periodic[a] && (c[a] < REACH || c[a] + REACH >= self.dims[a]));
         // Along x (the fastest axis) neighbouring cells are contiguous in the sorted arrays:
         // scan each row of the stencil as at most two contiguous runs (two when it wraps).
         let nx = self.dims[0];
         let r = REACH as i64;
         let mut runs = [(0usize, 0usize); 2];
         let n_runs = if !self.domain.periodic[0] {
-            runs[0] = ((c[0] as i64 - r).max(0) as usize, (c[0] + REACH).min(nx - 1));
+            runs[0] = (
+                (c[0] as i64 - r).max(0) as usize,
+                (c[0] + REACH).min(nx - 1),
+            );
             1
         } else if nx < STENCIL {
             runs[0] = (0, nx - 1);
@@ -171,7 +190,13 @@ impl<const D: usize> CellList<D> {
                 1
             }
         };
-        let stencils: [([usize; STENCIL], usize); D] = std::array::from_fn(|a| if a == 0 { ([0; STENCIL], 1) } else { self.axis_stencil(a, c[a]) });
+        let stencils: [([usize; STENCIL], usize); D] = std::array::from_fn(|a| {
+            if a == 0 {
+                ([0; STENCIL], 1)
+            } else {
+                self.axis_stencil(a, c[a])
+            }
+        });
         let r2max = self.radius * self.radius;
         let rows: usize = stencils.iter().map(|s| s.1).product();
         for row in 0..rows {
@@ -187,7 +212,9 @@ impl<const D: usize> CellList<D> {
                 let first = self.cell_start[self.flat(cell)] as usize;
                 cell[0] = k1;
                 let last = self.cell_start[self.flat(cell) + 1] as usize;
-                let cands = self.sorted[first..last].iter().zip(&self.sorted_positions[first..last]);
+                let cands = self.sorted[first..last]
+                    .iter()
+                    .zip(&self.sorted_positions[first..last]);
                 if wraps {
                     for (&j, xj) in cands {
                         let d = self.domain.min_image(x - xj);
@@ -232,14 +259,22 @@ impl NeighborList {
     }
 
     /// Same, reusing a cell list built over `positions` for at least this radius.
-    pub fn from_cells<const D: usize>(cells: &CellList<D>, positions: &[Vector<D>], queries: std::ops::Range<usize>) -> Self {
+    pub fn from_cells<const D: usize>(
+        cells: &CellList<D>,
+        positions: &[Vector<D>],
+        queries: std::ops::Range<usize>,
+    ) -> Self {
         let offset = queries.start;
         Self::cross(cells, &positions[queries], Some(offset))
     }
 
     /// Neighbours among the particles binned in `cells` of each point in `queries`. With
     /// `self_offset = Some(k)`, query q is binned particle q + k and is left out of its list.
-    pub fn cross<const D: usize>(cells: &CellList<D>, queries: &[Vector<D>], self_offset: Option<usize>) -> Self {
+    pub fn cross<const D: usize>(
+        cells: &CellList<D>,
+        queries: &[Vector<D>],
+        self_offset: Option<usize>,
+    ) -> Self {
         const CHUNK: usize = 2048;
         let chunks: Vec<(Vec<u32>, Vec<u32>)> = queries
             .par_chunks(CHUNK)
@@ -288,9 +323,16 @@ impl NeighborList {
 }
 
 /// O(N^2) reference: neighbours within `radius` (self excluded), sorted by index.
-pub fn naive_neighbors<const D: usize>(positions: &[Vector<D>], i: usize, domain: &Domain<D>, radius: Real) -> Vec<u32> {
+pub fn naive_neighbors<const D: usize>(
+    positions: &[Vector<D>],
+    i: usize,
+    domain: &Domain<D>,
+    radius: Real,
+) -> Vec<u32> {
     (0..positions.len())
-        .filter(|&j| j != i && domain.min_image(positions[i] - positions[j]).norm_squared() < radius * radius)
+        .filter(|&j| {
+            j != i && domain.min_image(positions[i] - positions[j]).norm_squared() < radius * radius
+        })
         .map(|j| j as u32)
         .collect()
 }
@@ -302,7 +344,9 @@ mod tests {
     fn random_points<const D: usize>(n: usize, domain: &Domain<D>, seed: u64) -> Vec<Vector<D>> {
         let mut s = seed;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as Real / (1u64 << 53) as Real
         };
         (0..n)
@@ -325,36 +369,63 @@ mod tests {
         for i in 0..n {
             let mut got = list.of(i).to_vec();
             got.sort_unstable();
-            assert_eq!(got, naive_neighbors(&pts, i, &domain, radius), "particle {i}");
+            assert_eq!(
+                got,
+                naive_neighbors(&pts, i, &domain, radius),
+                "particle {i}"
+            );
         }
     }
 
     #[test]
     fn matches_naive_search_2d_and_3d_with_mixed_periodicity() {
-        let d2 = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::new(10.0, 6.0), [true, false]);
+        let d2 = Domain::<2>::new(
+            Vector::<2>::zeros(),
+            Vector::<2>::new(10.0, 6.0),
+            [true, false],
+        );
         check(d2, 1.3, 800);
-        let d3 = Domain::<3>::new(Vector::<3>::zeros(), Vector::<3>::new(5.0, 4.0, 6.0), [true, true, false]);
+        let d3 = Domain::<3>::new(
+            Vector::<3>::zeros(),
+            Vector::<3>::new(5.0, 4.0, 6.0),
+            [true, true, false],
+        );
         check(d3, 1.1, 1500);
     }
 
     #[test]
     fn periodic_axis_with_two_cells_does_not_double_count() {
         // Edge 2.5 r: floor gives 2 cells; the stencil must visit each once.
-        let d = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::new(2.5, 8.0), [true, true]);
+        let d = Domain::<2>::new(
+            Vector::<2>::zeros(),
+            Vector::<2>::new(2.5, 8.0),
+            [true, true],
+        );
         check(d, 1.0, 300);
     }
 
     #[test]
     fn too_short_period_is_an_error() {
-        let d = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::new(1.5, 8.0), [true, true]);
+        let d = Domain::<2>::new(
+            Vector::<2>::zeros(),
+            Vector::<2>::new(1.5, 8.0),
+            [true, true],
+        );
         assert!(NeighborList::build(&random_points(10, &d, 1), 0..10, &d, 1.0).is_err());
     }
 
     #[test]
     fn independent_of_thread_count() {
-        let d = Domain::<3>::new(Vector::<3>::zeros(), Vector::<3>::new(6.0, 6.0, 6.0), [true, true, true]);
+        let d = Domain::<3>::new(
+            Vector::<3>::zeros(),
+            Vector::<3>::new(6.0, 6.0, 6.0),
+            [true, true, true],
+        );
         let pts = random_points(5000, &d, 3);
-        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
         let a = one.install(|| NeighborList::build(&pts, 0..5000, &d, 1.0).unwrap());
         let b = NeighborList::build(&pts, 0..5000, &d, 1.0).unwrap();
         assert_eq!(a.offsets, b.offsets);

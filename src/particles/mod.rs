@@ -69,7 +69,13 @@ impl<const D: usize> ParticleSet<D> {
         normals.extend(solid_normals);
         assert_eq!(surface_distance.len(), positions.len());
         let n = positions.len();
-        Self { positions, n_fluid, normals, surface_distance, volumes: vec![volume; n] }
+        Self {
+            positions,
+            n_fluid,
+            normals,
+            surface_distance,
+            volumes: vec![volume; n],
+        }
     }
 
     /// Keep only the particles for which `keep[i]` is true, preserving order (and so the

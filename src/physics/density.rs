@@ -6,7 +6,13 @@ use crate::neighbors::NeighborList;
 use rayon::prelude::*;
 
 /// Number density of the query particles `0..out.len()` (1/m^D).
-pub fn number_density<const D: usize>(out: &mut [Real], positions: &[Vector<D>], neighbors: &NeighborList, kernel: &Kernel, domain: &Domain<D>) {
+pub fn number_density<const D: usize>(
+    out: &mut [Real],
+    positions: &[Vector<D>],
+    neighbors: &NeighborList,
+    kernel: &Kernel,
+    domain: &Domain<D>,
+) {
     let w0 = kernel.w(0.0);
     let r2max = kernel.support * kernel.support;
     out.par_iter_mut().enumerate().for_each(|(i, n)| {
@@ -26,7 +32,14 @@ pub fn number_density<const D: usize>(out: &mut [Real], positions: &[Vector<D>],
 /// with wall neighbours at their prescribed (zero) velocity. Unlike summation, it is blind to
 /// how the particles happen to be arranged, so a relaxed, slightly irregular wall layer does
 /// not create spurious pressure. `velocity` covers fluid particles only.
-pub fn continuity_rate<const D: usize>(out: &mut [Real], positions: &[Vector<D>], velocity: &[Vector<D>], neighbors: &NeighborList, kernel: &Kernel, domain: &Domain<D>) {
+pub fn continuity_rate<const D: usize>(
+    out: &mut [Real],
+    positions: &[Vector<D>],
+    velocity: &[Vector<D>],
+    neighbors: &NeighborList,
+    kernel: &Kernel,
+    domain: &Domain<D>,
+) {
     let r2max = kernel.support * kernel.support;
     let n_fluid = velocity.len();
     out.par_iter_mut().enumerate().for_each(|(i, rate)| {
@@ -39,7 +52,11 @@ pub fn continuity_rate<const D: usize>(out: &mut [Real], positions: &[Vector<D>]
             let r2 = d.norm_squared();
             if r2 < r2max && r2 > 0.0 {
                 let r = r2.sqrt();
-                let vj = if j < n_fluid { velocity[j] } else { Vector::<D>::zeros() };
+                let vj = if j < n_fluid {
+                    velocity[j]
+                } else {
+                    Vector::<D>::zeros()
+                };
                 sum += (vi - vj).dot(&d) * kernel.dw_dr(r) / r;
             }
         }

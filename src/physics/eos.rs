@@ -18,13 +18,15 @@ pub struct LinearEos {
 impl LinearEos {
     #[inline(always)]
     pub fn pressure(&self, n: Real) -> Real {
-        self.sound_speed * self.sound_speed * self.mass * (n - self.rest_number_density) + self.background
+        self.sound_speed * self.sound_speed * self.mass * (n - self.rest_number_density)
+            + self.background
     }
 
     /// Number density for a pressure (the inverse, used for wall particles).
     #[inline(always)]
     pub fn number_density(&self, p: Real) -> Real {
-        self.rest_number_density + (p - self.background) / (self.sound_speed * self.sound_speed * self.mass)
+        self.rest_number_density
+            + (p - self.background) / (self.sound_speed * self.sound_speed * self.mass)
     }
 }
 
@@ -32,7 +34,12 @@ impl LinearEos {
 mod tests {
     #[test]
     fn inverse_round_trips() {
-        let e = super::LinearEos { sound_speed: 3.0, mass: 0.25, rest_number_density: 4.0, background: 1.5 };
+        let e = super::LinearEos {
+            sound_speed: 3.0,
+            mass: 0.25,
+            rest_number_density: 4.0,
+            background: 1.5,
+        };
         assert_eq!(e.pressure(4.0), 1.5);
         assert!((e.number_density(e.pressure(4.3)) - 4.3).abs() < 1e-12);
     }

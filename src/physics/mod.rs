@@ -69,7 +69,10 @@ mod tests {
     fn laplacian_factor_is_near_one_and_scale_free() {
         let a = lattice_laplacian_factor(KernelKind::WendlandC2, 1.3, 1.0, 2);
         let b = lattice_laplacian_factor(KernelKind::WendlandC2, 0.65, 0.5, 2);
-        assert!((a - 0.9527).abs() < 1e-3 && (a - b).abs() < 1e-12, "{a} {b}");
+        assert!(
+            (a - 0.9527).abs() < 1e-3 && (a - b).abs() < 1e-12,
+            "{a} {b}"
+        );
         let q = lattice_laplacian_factor(KernelKind::Quintic, 1.0, 1.0, 3);
         assert!((q - 1.0).abs() < 0.02, "{q}");
     }

@@ -41,7 +41,8 @@ pub fn extrapolate<const D: usize>(
         .enumerate()
         .for_each(|(w, ((p, n), v))| {
             let xw = positions[n_fluid + w];
-            let (mut sw, mut sp, mut srx, mut sv) = (0.0, 0.0, Vector::<D>::zeros(), Vector::<D>::zeros());
+            let (mut sw, mut sp, mut srx, mut sv) =
+                (0.0, 0.0, Vector::<D>::zeros(), Vector::<D>::zeros());
             for &f in wall_neighbors.of(w) {
                 let f = f as usize;
                 let d = domain.min_image(xw - positions[f]);

@@ -46,7 +46,14 @@ struct Snapshot<const D: usize> {
 
 impl<const D: usize> Snapshot<D> {
     fn of(s: &FlowSolver<D>) -> Self {
-        Self { step: s.steps, time: s.time, positions: s.positions.clone(), velocity: s.velocity.clone(), number_density: s.number_density.clone(), pressure: s.pressure.clone() }
+        Self {
+            step: s.steps,
+            time: s.time,
+            positions: s.positions.clone(),
+            velocity: s.velocity.clone(),
+            number_density: s.number_density.clone(),
+            pressure: s.pressure.clone(),
+        }
     }
 }
 
@@ -58,7 +65,12 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     let axes: Vec<usize> = match s.axis.as_deref() {
         None => vec![scene.flow_axis],
         Some("all") => (0..D).collect(),
-        Some(a) => vec![parse_axis(a, D).with_context(|| format!("--axis must be x, y{} or all for a {D}D scene, got {a:?}", if D == 3 { ", z" } else { "" }))?],
+        Some(a) => vec![parse_axis(a, D).with_context(|| {
+            format!(
+                "--axis must be x, y{} or all for a {D}D scene, got {a:?}",
+                if D == 3 { ", z" } else { "" }
+            )
+        })?],
     };
     for &a in &axes {
         if !scene.domain.periodic[a] {
@@ -70,16 +82,31 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
             );
         }
     }
-    std::fs::create_dir_all(&s.output).with_context(|| format!("cannot create output directory {}", s.output.display()))?;
+    std::fs::create_dir_all(&s.output)
+        .with_context(|| format!("cannot create output directory {}", s.output.display()))?;
     let many = axes.len() > 1;
     let mut runs = Vec::new();
     for &a in &axes {
-        let suffix = if many { format!("-{}", axis_name(a)) } else { String::new() };
+        let suffix = if many {
+            format!("-{}", axis_name(a))
+        } else {
+            String::new()
+        };
         runs.push(run_axis(s, &scene, a, &suffix)?);
     }
     let result = if many {
         // k_ij: drive along i, superficial velocity component j.
-        let tensor: Vec<Vec<Real>> = runs.iter().map(|r| r["permeability_tensor_row_m2"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()).collect();
+        let tensor: Vec<Vec<Real>> = runs
+            .iter()
+            .map(|r| {
+                r["permeability_tensor_row_m2"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect()
+            })
+            .collect();
         let mut asym: Real = 0.0;
         let scale = (0..D).map(|i| tensor[i][i].abs()).fold(0.0, Real::max);
         for i in 0..D {
@@ -104,7 +131,12 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run_axis<const D: usize>(s: &FlowSettings, scene: &Scene<D>, axis: usize, suffix: &str) -> anyhow::Result<serde_json::Value> {
+fn run_axis<const D: usize>(
+    s: &FlowSettings,
+    scene: &Scene<D>,
+    axis: usize,
+    suffix: &str,
+) -> anyhow::Result<serde_json::Value> {
     let (params, ctl) = plan_run(scene, &s.spec, axis);
     let g = params.body_acceleration[axis];
     let nu = params.kinematic_viscosity();
@@ -119,7 +151,8 @@ fn run_axis<const D: usize>(s: &FlowSettings, scene: &Scene<D>, axis: usize, suf
         ctl.tolerance
     );
     let start = Instant::now();
-    let mut solver = FlowSolver::new(scene, params.clone()).map_err(|e| NumericsFailure(format!("setting up the flow: {e}")))?;
+    let mut solver = FlowSolver::new(scene, params.clone())
+        .map_err(|e| NumericsFailure(format!("setting up the flow: {e}")))?;
     let mut last_good = Snapshot::of(&solver);
     let mut last_print = Instant::now();
     let mut history: Vec<Sample> = Vec::new();
@@ -128,7 +161,13 @@ fn run_axis<const D: usize>(s: &FlowSettings, scene: &Scene<D>, axis: usize, suf
         history.push(smp.clone());
         if last_print.elapsed().as_secs_f64() > 5.0 {
             last_print = Instant::now();
-            info!("  step {:>8}  t = {:.4e} s  U_D = {:.4e} m/s  k = {:.4e} m^2", smp.step, smp.time, smp.darcy_velocity, nu * params.density * smp.darcy_velocity / (params.density * g));
+            info!(
+                "  step {:>8}  t = {:.4e} s  U_D = {:.4e} m/s  k = {:.4e} m^2",
+                smp.step,
+                smp.time,
+                smp.darcy_velocity,
+                nu * params.density * smp.darcy_velocity / (params.density * g)
+            );
         }
     });
     let state_path = s.output.join(format!("state{suffix}.h5"));
@@ -154,7 +193,10 @@ fn run_axis<const D: usize>(s: &FlowSettings, scene: &Scene<D>, axis: usize, suf
         warn!("pore Reynolds number {re:.3} > 0.1: inertia may bias the permeability; lower --acceleration");
     }
     if !outcome.converged {
-        warn!("not converged within --max-steps {}: the permeability is not at steady state", ctl.max_steps);
+        warn!(
+            "not converged within --max-steps {}: the permeability is not at steady state",
+            ctl.max_steps
+        );
     }
     let steps = solver.steps;
     let n_fluid = scene.particles.n_fluid;
@@ -166,9 +208,16 @@ fn run_axis<const D: usize>(s: &FlowSettings, scene: &Scene<D>, axis: usize, suf
         k / (scene.spacing * scene.spacing),
         steps,
         wall,
-        if outcome.converged { "converged" } else { "NOT converged" }
+        if outcome.converged {
+            "converged"
+        } else {
+            "NOT converged"
+        }
     );
-    write_history(&s.output.join(format!("history{suffix}.csv")), &outcome.samples)?;
+    write_history(
+        &s.output.join(format!("history{suffix}.csv")),
+        &outcome.samples,
+    )?;
     write_state(&state_path, scene, &Snapshot::of(&solver), &params, axis)?;
     if s.vtk {
         write_flow_vtu(&s.output.join(format!("flow{suffix}.vtu")), scene, &solver)?;
@@ -208,7 +257,10 @@ fn run_axis<const D: usize>(s: &FlowSettings, scene: &Scene<D>, axis: usize, suf
 fn write_history(path: &Path, samples: &[Sample]) -> anyhow::Result<()> {
     let mut text = String::from("step,time,darcy_velocity,kinetic_energy,max_density_error\n");
     for s in samples {
-        text.push_str(&format!("{},{:.9e},{:.9e},{:.9e},{:.6e}\n", s.step, s.time, s.darcy_velocity, s.kinetic_energy, s.max_density_error));
+        text.push_str(&format!(
+            "{},{:.9e},{:.9e},{:.9e},{:.6e}\n",
+            s.step, s.time, s.darcy_velocity, s.kinetic_energy, s.max_density_error
+        ));
     }
     write_bytes_atomic(path, text.as_bytes())?;
     Ok(())
@@ -218,7 +270,13 @@ fn flatten<const D: usize>(v: &[Vector<D>]) -> Vec<Real> {
     v.iter().flat_map(|x| x.iter().copied()).collect()
 }
 
-fn write_state<const D: usize>(path: &Path, scene: &Scene<D>, snap: &Snapshot<D>, params: &crate::solvers::flow::FlowParams<D>, axis: usize) -> anyhow::Result<()> {
+fn write_state<const D: usize>(
+    path: &Path,
+    scene: &Scene<D>,
+    snap: &Snapshot<D>,
+    params: &crate::solvers::flow::FlowParams<D>,
+    axis: usize,
+) -> anyhow::Result<()> {
     let mut state = scene.clone();
     state.particles.positions = snap.positions.clone();
     let velocity = flatten(&snap.velocity);
@@ -229,9 +287,15 @@ fn write_state<const D: usize>(path: &Path, scene: &Scene<D>, snap: &Snapshot<D>
         ("axis", AttrValue::U64(axis as u64)),
         ("density_kg_m3", AttrValue::F64(params.density)),
         ("viscosity_pa_s", AttrValue::F64(params.viscosity)),
-        ("body_acceleration_m_s2", AttrValue::F64(params.body_acceleration[axis])),
+        (
+            "body_acceleration_m_s2",
+            AttrValue::F64(params.body_acceleration[axis]),
+        ),
         ("sound_speed_m_s", AttrValue::F64(params.sound_speed)),
-        ("background_pressure_pa", AttrValue::F64(params.background_pressure)),
+        (
+            "background_pressure_pa",
+            AttrValue::F64(params.background_pressure),
+        ),
     ];
     let fields = [
         ("velocity", FieldRef::Vector(&velocity)),
@@ -243,7 +307,11 @@ fn write_state<const D: usize>(path: &Path, scene: &Scene<D>, snap: &Snapshot<D>
     Ok(())
 }
 
-fn write_flow_vtu<const D: usize>(path: &Path, scene: &Scene<D>, solver: &FlowSolver<D>) -> anyhow::Result<()> {
+fn write_flow_vtu<const D: usize>(
+    path: &Path,
+    scene: &Scene<D>,
+    solver: &FlowSolver<D>,
+) -> anyhow::Result<()> {
     let positions = flatten(&solver.positions);
     let velocity = flatten(&solver.velocity);
     let kind = scene.particles.kinds();

@@ -41,11 +41,30 @@ pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
     let r = &value["report"];
     println!("{}", file.display());
     println!("  dim               {}", value["dim"]);
-    println!("  particles         {} fluid, {} solid ({} deep solid dropped)", value["particles_fluid"], value["particles_solid"], r["solid_dropped"]);
-    println!("  spacing           {:.6e} m (h = {:.6e} m, kernel {})", value["spacing_m"].as_f64().unwrap_or(f64::NAN), value["smoothing_length_m"].as_f64().unwrap_or(f64::NAN), value["kernel"].as_str().unwrap_or("?"));
-    println!("  domain            {} .. {} m, periodic {}", value["domain_min_m"], value["domain_max_m"], value["periodic"]);
-    println!("  porosity          {:.4} (connected {:.4})", value["porosity"].as_f64().unwrap_or(f64::NAN), r["connected_porosity"].as_f64().unwrap_or(f64::NAN));
-    println!("  flow axis         {} ({} buffer layers)", value["flow_axis"].as_str().unwrap_or("?"), value["buffer_layers"]);
+    println!(
+        "  particles         {} fluid, {} solid ({} deep solid dropped)",
+        value["particles_fluid"], value["particles_solid"], r["solid_dropped"]
+    );
+    println!(
+        "  spacing           {:.6e} m (h = {:.6e} m, kernel {})",
+        value["spacing_m"].as_f64().unwrap_or(f64::NAN),
+        value["smoothing_length_m"].as_f64().unwrap_or(f64::NAN),
+        value["kernel"].as_str().unwrap_or("?")
+    );
+    println!(
+        "  domain            {} .. {} m, periodic {}",
+        value["domain_min_m"], value["domain_max_m"], value["periodic"]
+    );
+    println!(
+        "  porosity          {:.4} (connected {:.4})",
+        value["porosity"].as_f64().unwrap_or(f64::NAN),
+        r["connected_porosity"].as_f64().unwrap_or(f64::NAN)
+    );
+    println!(
+        "  flow axis         {} ({} buffer layers)",
+        value["flow_axis"].as_str().unwrap_or("?"),
+        value["buffer_layers"]
+    );
     println!(
         "  relaxation        {} iterations, residual {:.3e} spacings, near-wall density spread {:.4}, first layer offset mean {:.3} max {:.3} spacings",
         r["relaxation_iterations"],
@@ -54,7 +73,10 @@ pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
         r["first_layer_mean_offset"].as_f64().unwrap_or(f64::NAN),
         r["first_layer_max_offset"].as_f64().unwrap_or(f64::NAN)
     );
-    println!("  unconnected fluid {} particles removed", r["fluid_removed_unconnected"]);
+    println!(
+        "  unconnected fluid {} particles removed",
+        r["fluid_removed_unconnected"]
+    );
     Ok(())
 }
 

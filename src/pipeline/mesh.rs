@@ -67,22 +67,39 @@ pub fn run(s: &MeshSettings) -> anyhow::Result<()> {
             }
         }
         Input::Packing(file) => {
-            let text = std::fs::read_to_string(file).with_context(|| format!("cannot read packing file {}", file.display()))?;
+            let text = std::fs::read_to_string(file)
+                .with_context(|| format!("cannot read packing file {}", file.display()))?;
             let spec = packing::parse_packing(&text, file)?;
             match spec.dim {
                 2 => mesh_packing::<2>(s, &spec, file, &text, start),
                 3 => mesh_packing::<3>(s, &spec, file, &text, start),
-                d => bail!("packing file {}: dim must be 2 or 3, got {d}", file.display()),
+                d => bail!(
+                    "packing file {}: dim must be 2 or 3, got {d}",
+                    file.display()
+                ),
             }
         }
     }
 }
 
 fn read_segmented(s: &MeshSettings) -> anyhow::Result<(Segmented, f64)> {
-    let Input::Image { path, raw, solid_values, crop, .. } = &s.input else { unreachable!() };
+    let Input::Image {
+        path,
+        raw,
+        solid_values,
+        crop,
+        ..
+    } = &s.input
+    else {
+        unreachable!()
+    };
     let t = Instant::now();
     let source = match raw {
-        Some((dims, dtype)) => ImageSource::Raw { path: path.clone(), dims: dims.clone(), dtype: *dtype },
+        Some((dims, dtype)) => ImageSource::Raw {
+            path: path.clone(),
+            dims: dims.clone(),
+            dtype: *dtype,
+        },
         None => ImageSource::File(path.clone()),
     };
     let mut img = read_image(&source)?;
@@ -98,19 +115,36 @@ fn read_segmented(s: &MeshSettings) -> anyhow::Result<(Segmented, f64)> {
     } else {
         for &v in solid_values {
             if !img.data.contains(&v) {
-                bail!("image {}: --solid-value {v} does not occur in the image", path.display());
+                bail!(
+                    "image {}: --solid-value {v} does not occur in the image",
+                    path.display()
+                );
             }
         }
         img.data.iter().map(|v| solid_values.contains(v)).collect()
     };
     let n_solid = solid.iter().filter(|&&b| b).count();
     if n_solid == 0 {
-        bail!("image {}: no solid voxels (with {}); nothing to mesh", path.display(), solid_rule(solid_values));
+        bail!(
+            "image {}: no solid voxels (with {}); nothing to mesh",
+            path.display(),
+            solid_rule(solid_values)
+        );
     }
     if n_solid == solid.len() {
-        bail!("image {}: no pore voxels (with {}); nothing can flow", path.display(), solid_rule(solid_values));
+        bail!(
+            "image {}: no pore voxels (with {}); nothing can flow",
+            path.display(),
+            solid_rule(solid_values)
+        );
     }
-    Ok((Segmented { dims: img.dims, solid }, t.elapsed().as_secs_f64()))
+    Ok((
+        Segmented {
+            dims: img.dims,
+            solid,
+        },
+        t.elapsed().as_secs_f64(),
+    ))
 }
 
 fn solid_rule(values: &[u16]) -> String {
@@ -123,11 +157,20 @@ fn solid_rule(values: &[u16]) -> String {
 
 fn crop_image(img: &RawImage, crop: &[(usize, usize)], path: &Path) -> anyhow::Result<RawImage> {
     if crop.len() != img.dims.len() {
-        bail!("image {}: --crop has {} ranges but the image is {}D", path.display(), crop.len(), img.dims.len());
+        bail!(
+            "image {}: --crop has {} ranges but the image is {}D",
+            path.display(),
+            crop.len(),
+            img.dims.len()
+        );
     }
     for (a, (&(lo, hi), &n)) in crop.iter().zip(&img.dims).enumerate() {
         if hi > n {
-            bail!("image {}: --crop {lo}:{hi} along {} lies outside the image (size {n})", path.display(), axis_name(a));
+            bail!(
+                "image {}: --crop {lo}:{hi} along {} lies outside the image (size {n})",
+                path.display(),
+                axis_name(a)
+            );
         }
     }
     let dims: Vec<usize> = crop.iter().map(|(lo, hi)| hi - lo).collect();
@@ -140,7 +183,11 @@ fn crop_image(img: &RawImage, crop: &[(usize, usize)], path: &Path) -> anyhow::R
             data.extend_from_slice(&img.data[row + crop[0].0..row + crop[0].1]);
         }
     }
-    Ok(RawImage { dims, data, bits: img.bits })
+    Ok(RawImage {
+        dims,
+        data,
+        bits: img.bits,
+    })
 }
 
 /// Common scene parameters once the dimension, spacing and domain are known.
@@ -152,7 +199,13 @@ struct Layout<const D: usize> {
     spacing: Real,
 }
 
-fn layout<const D: usize>(s: &MeshSettings, sample_size: Vector<D>, spacing: Real, periodic_lateral: [bool; D], default_buffer: usize) -> anyhow::Result<Layout<D>> {
+fn layout<const D: usize>(
+    s: &MeshSettings,
+    sample_size: Vector<D>,
+    spacing: Real,
+    periodic_lateral: [bool; D],
+    default_buffer: usize,
+) -> anyhow::Result<Layout<D>> {
     let flow_axis = crate::cli::flow_axis_index(&s.flow_axis, D)?;
     let kernel = Kernel::new(s.kernel, s.smoothing_ratio * spacing, D);
     let buffer = s.buffer.unwrap_or(default_buffer);
@@ -160,11 +213,29 @@ fn layout<const D: usize>(s: &MeshSettings, sample_size: Vector<D>, spacing: Rea
     periodic[flow_axis] = true; // body-force drive wraps along the flow axis
     let mut max = sample_size;
     max[flow_axis] += 2.0 * buffer as Real * spacing;
-    Ok(Layout { domain: Domain::new(Vector::<D>::zeros(), max, periodic), flow_axis, buffer, kernel, spacing })
+    Ok(Layout {
+        domain: Domain::new(Vector::<D>::zeros(), max, periodic),
+        flow_axis,
+        buffer,
+        kernel,
+        spacing,
+    })
 }
 
-fn mesh_image<const D: usize>(s: &MeshSettings, seg: &Segmented, read_s: f64, start: Instant) -> anyhow::Result<()> {
-    let Input::Image { voxel_size, particles_per_voxel, .. } = &s.input else { unreachable!() };
+fn mesh_image<const D: usize>(
+    s: &MeshSettings,
+    seg: &Segmented,
+    read_s: f64,
+    start: Instant,
+) -> anyhow::Result<()> {
+    let Input::Image {
+        voxel_size,
+        particles_per_voxel,
+        ..
+    } = &s.input
+    else {
+        unreachable!()
+    };
     let spacing = voxel_size / particles_per_voxel.powf(1.0 / D as Real);
     let mut size = Vector::<D>::zeros();
     for a in 0..D {
@@ -184,16 +255,37 @@ fn mesh_image<const D: usize>(s: &MeshSettings, seg: &Segmented, read_s: f64, st
     values.iter_mut().for_each(|v| *v *= voxel_size);
     let mut origin = Vector::<D>::zeros();
     origin[lay.flow_axis] = lay.buffer as Real * spacing;
-    let grid = GridLevelSet::<D> { origin, cell: *voxel_size, dims: std::array::from_fn(|a| seg.dims[a]), periodic, values };
+    let grid = GridLevelSet::<D> {
+        origin,
+        cell: *voxel_size,
+        dims: std::array::from_fn(|a| seg.dims[a]),
+        periodic,
+        values,
+    };
     let edt_s = t.elapsed().as_secs_f64();
-    let porosity_image = seg.solid.iter().filter(|&&b| !b).count() as Real / seg.solid.len() as Real;
+    let porosity_image =
+        seg.solid.iter().filter(|&&b| !b).count() as Real / seg.solid.len() as Real;
     // Buffers are pure pore: porosity of the geometry within the domain.
     let sample_fraction = size[lay.flow_axis] / lay.domain.lengths()[lay.flow_axis];
     let porosity = porosity_image * sample_fraction + (1.0 - sample_fraction);
-    finish(s, &lay, &grid, porosity, Some(*voxel_size), [("read", read_s), ("distance transform", edt_s)], start)
+    finish(
+        s,
+        &lay,
+        &grid,
+        porosity,
+        Some(*voxel_size),
+        [("read", read_s), ("distance transform", edt_s)],
+        start,
+    )
 }
 
-fn mesh_packing<const D: usize>(s: &MeshSettings, spec: &packing::PackingSpec, file: &Path, text: &str, start: Instant) -> anyhow::Result<()> {
+fn mesh_packing<const D: usize>(
+    s: &MeshSettings,
+    spec: &packing::PackingSpec,
+    file: &Path,
+    text: &str,
+    start: Instant,
+) -> anyhow::Result<()> {
     let t = Instant::now();
     let pack = packing::generate::<D>(spec, file)?;
     let gen_s = t.elapsed().as_secs_f64();
@@ -202,13 +294,31 @@ fn mesh_packing<const D: usize>(s: &MeshSettings, spec: &packing::PackingSpec, f
     if !pack.domain.periodic[lay.flow_axis] && lay.buffer == 0 {
         bail!("packing file {}: the flow axis {} is not periodic; set periodic along it or add --buffer N", file.display(), axis_name(lay.flow_axis));
     }
-    let shifted = Shifted { inner: &pack, offset: lay.buffer as Real * spec.spacing, axis: lay.flow_axis };
+    let shifted = Shifted {
+        inner: &pack,
+        offset: lay.buffer as Real * spec.spacing,
+        axis: lay.flow_axis,
+    };
     let sample_fraction = size[lay.flow_axis] / lay.domain.lengths()[lay.flow_axis];
     let porosity = pack.porosity * sample_fraction + (1.0 - sample_fraction);
-    info!("packing {}: {} grains, porosity {:.4} (target {:.4})", file.display(), pack.grains.len(), pack.porosity, spec.grains.porosity);
+    info!(
+        "packing {}: {} grains, porosity {:.4} (target {:.4})",
+        file.display(),
+        pack.grains.len(),
+        pack.porosity,
+        spec.grains.porosity
+    );
     let mut s = s.clone();
     s.source = format!("{}\n[packing]\n{}", s.source, text);
-    finish(&s, &lay, &shifted, porosity, None, [("read", 0.0), ("packing generation", gen_s)], start)
+    finish(
+        &s,
+        &lay,
+        &shifted,
+        porosity,
+        None,
+        [("read", 0.0), ("packing generation", gen_s)],
+        start,
+    )
 }
 
 /// A level set translated along one axis (sample coordinates -> scene coordinates).
@@ -246,18 +356,35 @@ fn finish<const D: usize>(
 ) -> anyhow::Result<()> {
     let a = lay.flow_axis;
     let b0 = lay.buffer as Real * lay.spacing;
-    let geometry = SceneGeometry { sample, domain: lay.domain, flow_axis: a, sample_range: (b0, lay.domain.max[a] - b0) };
+    let geometry = SceneGeometry {
+        sample,
+        domain: lay.domain,
+        flow_axis: a,
+        sample_range: (b0, lay.domain.max[a] - b0),
+    };
     let params = MeshParams {
         domain: lay.domain,
         spacing: lay.spacing,
         kernel: lay.kernel,
         flow_axis: a,
-        relax: RelaxParams { max_iterations: s.relax_iterations, tolerance: s.relax_tolerance, ..RelaxParams::default() },
+        relax: RelaxParams {
+            max_iterations: s.relax_iterations,
+            tolerance: s.relax_tolerance,
+            ..RelaxParams::default()
+        },
     };
     let input = match &s.input {
         Input::Image { path, .. } | Input::Packing(path) => path.display().to_string(),
     };
-    let (scene, timings) = build_scene(&geometry, &params, porosity, voxel_size, lay.buffer, s.source.clone()).with_context(|| format!("meshing {input}"))?;
+    let (scene, timings) = build_scene(
+        &geometry,
+        &params,
+        porosity,
+        voxel_size,
+        lay.buffer,
+        s.source.clone(),
+    )
+    .with_context(|| format!("meshing {input}"))?;
     let t = Instant::now();
     io::scene_file::write_scene(&s.output, &scene)?;
     if let Some(vtk) = &s.vtk {
@@ -276,7 +403,12 @@ fn finish<const D: usize>(
         r.connected_porosity
     );
     if r.fluid_removed_unconnected > 0 {
-        info!("removed {} fluid particles ({:.4e} m^{D}) in pores not connected along {}", r.fluid_removed_unconnected, r.volume_removed_unconnected, axis_name(a));
+        info!(
+            "removed {} fluid particles ({:.4e} m^{D}) in pores not connected along {}",
+            r.fluid_removed_unconnected,
+            r.volume_removed_unconnected,
+            axis_name(a)
+        );
     }
     info!(
         "relaxation: {} iterations, residual {:.3e} spacings, near-wall number density spread {:.4}, first solid layer offset mean {:.3} max {:.3} spacings",

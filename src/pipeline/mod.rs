@@ -13,7 +13,10 @@ pub struct NumericsFailure(pub String);
 
 /// Exit code for an error: 2 for numerical failure, 1 for everything else (bad input).
 pub fn exit_code(err: &anyhow::Error) -> u8 {
-    if err.chain().any(|e| e.downcast_ref::<NumericsFailure>().is_some()) {
+    if err
+        .chain()
+        .any(|e| e.downcast_ref::<NumericsFailure>().is_some())
+    {
         2
     } else {
         1

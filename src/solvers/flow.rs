@@ -9,10 +9,10 @@
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::{CellList, NeighborError, NeighborList};
+use crate::physics::density::{continuity_rate, number_density};
 use crate::physics::eos::LinearEos;
 use crate::physics::momentum::{accelerations, Fields};
 use crate::physics::wall::{extrapolate, WallState};
-use crate::physics::density::{continuity_rate, number_density};
 use crate::physics::{lattice_laplacian_factor, lattice_number_density};
 use crate::scene::Scene;
 
@@ -57,9 +57,17 @@ pub enum Instability {
     #[error("non-finite velocity at fluid particle {particle}")]
     NonFinite { particle: usize },
     #[error("relative number-density error {error:.3} above the limit {limit} at fluid particle {particle}")]
-    Density { particle: usize, error: Real, limit: Real },
+    Density {
+        particle: usize,
+        error: Real,
+        limit: Real,
+    },
     #[error("fluid particle {particle} came within {distance:.3} spacings of wall particle {wall} (wall penetration)")]
-    Penetration { particle: usize, wall: usize, distance: Real },
+    Penetration {
+        particle: usize,
+        wall: usize,
+        distance: Real,
+    },
     #[error(transparent)]
     Neighbor(#[from] NeighborError),
 }
@@ -96,7 +104,12 @@ impl<const D: usize> FlowSolver<D> {
     pub fn new(scene: &Scene<D>, params: FlowParams<D>) -> Result<Self, Instability> {
         let kernel = Kernel::new(scene.kernel, scene.smoothing_length, D);
         let n0 = lattice_number_density(scene.kernel, scene.smoothing_length, scene.spacing, D);
-        let eos = LinearEos { sound_speed: params.sound_speed, mass: params.density / n0, rest_number_density: n0, background: params.background_pressure };
+        let eos = LinearEos {
+            sound_speed: params.sound_speed,
+            mass: params.density / n0,
+            rest_number_density: n0,
+            background: params.background_pressure,
+        };
         let p = &scene.particles;
         let n = p.len();
         let mut solver = Self {
@@ -104,14 +117,23 @@ impl<const D: usize> FlowSolver<D> {
             domain: scene.domain,
             spacing: scene.spacing,
             eos,
-            laplacian_factor: lattice_laplacian_factor(scene.kernel, scene.smoothing_length, scene.spacing, D),
+            laplacian_factor: lattice_laplacian_factor(
+                scene.kernel,
+                scene.smoothing_length,
+                scene.spacing,
+                D,
+            ),
             positions: p.positions.iter().map(|x| scene.domain.wrap(*x)).collect(),
             n_fluid: p.n_fluid,
             velocity: vec![Vector::<D>::zeros(); n],
             number_density: vec![n0; n],
             pressure: vec![params.background_pressure; n],
             accel: vec![Vector::<D>::zeros(); p.n_fluid],
-            density_rate: if params.density_method == DensityMethod::Continuity { vec![0.0; p.n_fluid] } else { Vec::new() },
+            density_rate: if params.density_method == DensityMethod::Continuity {
+                vec![0.0; p.n_fluid]
+            } else {
+                Vec::new()
+            },
             fluid_neighbors: NeighborList::default(),
             wall_neighbors: NeighborList::default(),
             travelled: 0.0,
@@ -134,7 +156,8 @@ impl<const D: usize> FlowSolver<D> {
         self.fluid_neighbors = NeighborList::from_cells(&all, &self.positions, 0..self.n_fluid);
         let fluid = &self.positions[..self.n_fluid];
         let fluid_cells = CellList::new(fluid, &self.domain, radius)?;
-        self.wall_neighbors = NeighborList::cross(&fluid_cells, &self.positions[self.n_fluid..], None);
+        self.wall_neighbors =
+            NeighborList::cross(&fluid_cells, &self.positions[self.n_fluid..], None);
         self.travelled = 0.0;
         self.neighbor_builds += 1;
         Ok(())
@@ -142,13 +165,26 @@ impl<const D: usize> FlowSolver<D> {
 
     fn sum_number_density(&mut self) {
         let nf = self.n_fluid;
-        number_density(&mut self.number_density[..nf], &self.positions, &self.fluid_neighbors, &self.kernel, &self.domain);
+        number_density(
+            &mut self.number_density[..nf],
+            &self.positions,
+            &self.fluid_neighbors,
+            &self.kernel,
+            &self.domain,
+        );
     }
 
     /// Advance the number density over `dt` with the continuity equation.
     fn integrate_number_density(&mut self, dt: Real) {
         let nf = self.n_fluid;
-        continuity_rate(&mut self.density_rate, &self.positions, &self.velocity[..nf], &self.fluid_neighbors, &self.kernel, &self.domain);
+        continuity_rate(
+            &mut self.density_rate,
+            &self.positions,
+            &self.velocity[..nf],
+            &self.fluid_neighbors,
+            &self.kernel,
+            &self.domain,
+        );
         for (n, r) in self.number_density[..nf].iter_mut().zip(&self.density_rate) {
             *n += dt * r;
         }
@@ -158,14 +194,21 @@ impl<const D: usize> FlowSolver<D> {
     fn compute_accelerations(&mut self) {
         let nf = self.n_fluid;
         let eos = self.eos;
-        for (p, &n) in self.pressure[..nf].iter_mut().zip(&self.number_density[..nf]) {
+        for (p, &n) in self.pressure[..nf]
+            .iter_mut()
+            .zip(&self.number_density[..nf])
+        {
             *p = eos.pressure(n);
         }
         let (fv, wv) = self.velocity.split_at_mut(nf);
         let (fp, wp) = self.pressure.split_at_mut(nf);
         let (fnd, wnd) = self.number_density.split_at_mut(nf);
         extrapolate(
-            WallState { pressure: wp, number_density: wnd, velocity: wv },
+            WallState {
+                pressure: wp,
+                number_density: wnd,
+                velocity: wv,
+            },
             &self.positions,
             nf,
             fv,
@@ -177,13 +220,32 @@ impl<const D: usize> FlowSolver<D> {
             &eos,
             &self.params.body_acceleration,
         );
-        let fields = Fields { positions: &self.positions, velocity: &self.velocity, pressure: &self.pressure, number_density: &self.number_density };
-        accelerations(&mut self.accel, &fields, &self.fluid_neighbors, &self.kernel, &self.domain, eos.mass, self.params.viscosity, self.laplacian_factor, &self.params.body_acceleration);
+        let fields = Fields {
+            positions: &self.positions,
+            velocity: &self.velocity,
+            pressure: &self.pressure,
+            number_density: &self.number_density,
+        };
+        accelerations(
+            &mut self.accel,
+            &fields,
+            &self.fluid_neighbors,
+            &self.kernel,
+            &self.domain,
+            eos.mass,
+            self.params.viscosity,
+            self.laplacian_factor,
+            &self.params.body_acceleration,
+        );
     }
 
     /// Largest fluid speed (m/s).
     pub fn max_speed(&self) -> Real {
-        self.velocity[..self.n_fluid].iter().map(|v| v.norm_squared()).fold(0.0, Real::max).sqrt()
+        self.velocity[..self.n_fluid]
+            .iter()
+            .map(|v| v.norm_squared())
+            .fold(0.0, Real::max)
+            .sqrt()
     }
 
     /// Stable time step: acoustic CFL, viscous and body-force limits (N2).
@@ -193,7 +255,8 @@ impl<const D: usize> FlowSolver<D> {
         let g = self.params.body_acceleration.norm();
         // The viscous limit uses the effective (lattice-corrected) viscosity.
         let nu_eff = nu / self.laplacian_factor;
-        let mut dt = (0.25 * h / (self.eos.sound_speed + self.max_speed())).min(0.125 * h * h / nu_eff);
+        let mut dt =
+            (0.25 * h / (self.eos.sound_speed + self.max_speed())).min(0.125 * h * h / nu_eff);
         if g > 0.0 {
             dt = dt.min(0.25 * (h / g).sqrt());
         }
@@ -247,31 +310,53 @@ impl<const D: usize> FlowSolver<D> {
 
     /// Kinetic energy of the fluid (J; J/m in 2D).
     pub fn kinetic_energy(&self) -> Real {
-        0.5 * self.eos.mass * self.velocity[..self.n_fluid].iter().map(|v| v.norm_squared()).sum::<Real>()
+        0.5 * self.eos.mass
+            * self.velocity[..self.n_fluid]
+                .iter()
+                .map(|v| v.norm_squared())
+                .sum::<Real>()
     }
 
     /// Max relative number-density error |n/n0 - 1| over the fluid.
     pub fn max_density_error(&self) -> (usize, Real) {
         let n0 = self.eos.rest_number_density;
-        self.number_density[..self.n_fluid].iter().enumerate().map(|(i, n)| (i, (n / n0 - 1.0).abs())).fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a })
+        self.number_density[..self.n_fluid]
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (i, (n / n0 - 1.0).abs()))
+            .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a })
     }
 
     /// Check for non-finite values, density blow-up and wall penetration.
     pub fn check(&self) -> Result<(), Instability> {
-        if let Some(i) = self.velocity[..self.n_fluid].iter().position(|v| !v.iter().all(|c| c.is_finite())) {
+        if let Some(i) = self.velocity[..self.n_fluid]
+            .iter()
+            .position(|v| !v.iter().all(|c| c.is_finite()))
+        {
             return Err(Instability::NonFinite { particle: i });
         }
         let (i, e) = self.max_density_error();
-        if !(e <= self.params.density_error_limit) {
-            return Err(Instability::Density { particle: i, error: e, limit: self.params.density_error_limit });
+        if e.is_nan() || e > self.params.density_error_limit {
+            return Err(Instability::Density {
+                particle: i,
+                error: e,
+                limit: self.params.density_error_limit,
+            });
         }
         let min_gap = 0.25 * self.spacing;
         for w in 0..self.positions.len() - self.n_fluid {
             let xw = self.positions[self.n_fluid + w];
             for &f in self.wall_neighbors.of(w) {
-                let r = self.domain.min_image(xw - self.positions[f as usize]).norm();
+                let r = self
+                    .domain
+                    .min_image(xw - self.positions[f as usize])
+                    .norm();
                 if r < min_gap {
-                    return Err(Instability::Penetration { particle: f as usize, wall: w, distance: r / self.spacing });
+                    return Err(Instability::Penetration {
+                        particle: f as usize,
+                        wall: w,
+                        distance: r / self.spacing,
+                    });
                 }
             }
         }
@@ -324,7 +409,11 @@ impl<const D: usize> FlowSolver<D> {
     /// Run until the Darcy velocity changes less than `tolerance` (relative) over a window,
     /// or `max_steps`. `on_sample` sees each checked sample (for progress and snapshots of
     /// the last good state). Stops at steady state: no steps after it.
-    pub fn run_to_steady(&mut self, ctl: &SteadyControl, mut on_sample: impl FnMut(&Self, &Sample)) -> Result<SteadyOutcome, Instability> {
+    pub fn run_to_steady(
+        &mut self,
+        ctl: &SteadyControl,
+        mut on_sample: impl FnMut(&Self, &Sample),
+    ) -> Result<SteadyOutcome, Instability> {
         let interval = ctl.window / ctl.samples_per_window as Real;
         let mut samples = vec![self.sample(ctl.axis)];
         on_sample(self, &samples[0]);
@@ -344,12 +433,22 @@ impl<const D: usize> FlowSolver<D> {
             if n > ctl.samples_per_window {
                 let now = samples[n - 1].darcy_velocity;
                 let window = &samples[n - 1 - ctl.samples_per_window..n - 1];
-                if now != 0.0 && window.iter().all(|s| ((now - s.darcy_velocity) / now).abs() < ctl.tolerance) {
-                    return Ok(SteadyOutcome { converged: true, samples });
+                if now != 0.0
+                    && window
+                        .iter()
+                        .all(|s| ((now - s.darcy_velocity) / now).abs() < ctl.tolerance)
+                {
+                    return Ok(SteadyOutcome {
+                        converged: true,
+                        samples,
+                    });
                 }
             }
             if self.steps >= ctl.max_steps {
-                return Ok(SteadyOutcome { converged: false, samples });
+                return Ok(SteadyOutcome {
+                    converged: false,
+                    samples,
+                });
             }
         }
     }
@@ -404,7 +503,10 @@ pub fn expected_reynolds(g: Real, l: Real, nu: Real) -> Real {
 /// grain surface (the diameter of the largest inscribed sphere; the aperture of a slit).
 pub fn pore_length<const D: usize>(scene: &Scene<D>) -> Real {
     let p = &scene.particles;
-    let max = p.fluid().map(|i| p.surface_distance[i]).fold(0.0, Real::max);
+    let max = p
+        .fluid()
+        .map(|i| p.surface_distance[i])
+        .fold(0.0, Real::max);
     (2.0 * max).max(2.0 * scene.spacing)
 }
 
@@ -415,16 +517,27 @@ pub fn pore_length<const D: usize>(scene: &Scene<D>) -> Real {
 /// sets the scale). The sound speed is the largest of Morris et al.'s rules with a tolerated
 /// density variation of 1 % and of `2 nu / h`, the speed at which the acoustic time step
 /// equals the viscous one (higher costs nothing and lowers compressibility error).
-pub fn plan_run<const D: usize>(scene: &Scene<D>, spec: &RunSpec, axis: usize) -> (FlowParams<D>, SteadyControl) {
+pub fn plan_run<const D: usize>(
+    scene: &Scene<D>,
+    spec: &RunSpec,
+    axis: usize,
+) -> (FlowParams<D>, SteadyControl) {
     let nu = spec.viscosity / spec.density;
     let l = pore_length(scene);
     let h = scene.smoothing_length;
-    let g = spec.acceleration.unwrap_or(32.0 * spec.target_reynolds * nu * nu / (l * l * l));
+    let g = spec
+        .acceleration
+        .unwrap_or(32.0 * spec.target_reynolds * nu * nu / (l * l * l));
     // Expected peak velocity: Poiseuille-like maximum in the largest pore, g L^2 / (8 nu).
     let u_max = g * l * l / (8.0 * nu);
     let delta = 0.01;
     let c = spec.sound_speed.unwrap_or_else(|| {
-        let rules = [10.0 * u_max, (nu * u_max / (l * delta)).sqrt(), (g * l / delta).sqrt(), 2.0 * nu / h];
+        let rules = [
+            10.0 * u_max,
+            (nu * u_max / (l * delta)).sqrt(),
+            (g * l / delta).sqrt(),
+            2.0 * nu / h,
+        ];
         rules.into_iter().fold(0.0, Real::max)
     });
     let mut acc = Vector::<D>::zeros();
@@ -434,11 +547,25 @@ pub fn plan_run<const D: usize>(scene: &Scene<D>, spec: &RunSpec, axis: usize) -
         viscosity: spec.viscosity,
         body_acceleration: acc,
         sound_speed: c,
-        background_pressure: spec.background_pressure_ratio.unwrap_or(if expected_reynolds(g, l, nu) > 1.0 { 0.05 } else { 0.0 }) * spec.density * c * c,
+        background_pressure: spec.background_pressure_ratio.unwrap_or(
+            if expected_reynolds(g, l, nu) > 1.0 {
+                0.05
+            } else {
+                0.0
+            },
+        ) * spec.density
+            * c
+            * c,
         skin: 0.3 * h,
         density_error_limit: 0.1,
         density_method: spec.density_method,
     };
-    let ctl = SteadyControl { tolerance: spec.tolerance, window: 0.1 * l * l / nu, max_steps: spec.max_steps, axis, samples_per_window: 10 };
+    let ctl = SteadyControl {
+        tolerance: spec.tolerance,
+        window: 0.1 * l * l / nu,
+        max_steps: spec.max_steps,
+        axis,
+        samples_per_window: 10,
+    };
     (params, ctl)
 }

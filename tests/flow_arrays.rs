@@ -1,0 +1,109 @@
+//! S4 and S3: periodic arrays through the user's path (voxelised image -> `porekit mesh` ->
+//! `porekit flow`), against Sangani & Acrivos (square cylinder arrays, 2D) and Zick & Homsy
+//! (simple-cubic sphere arrays, 3D). Tolerance 3 % (VALIDATION S3/S4).
+
+use porekit::io::image::{write_png, write_tiff_stack, RawImage};
+use std::path::Path;
+use std::process::Command;
+
+/// Voxelise one disk/sphere of solid fraction `c` centred in a periodic cell of `n` voxels.
+fn array_image(dim: usize, c: f64, n: usize) -> RawImage {
+    let pi = std::f64::consts::PI;
+    let r = if dim == 2 {
+        n as f64 * (c / pi).sqrt()
+    } else {
+        n as f64 * (3.0 * c / (4.0 * pi)).cbrt()
+    };
+    let half = 0.5 * n as f64;
+    let nz = if dim == 3 { n } else { 1 };
+    let mut data = Vec::with_capacity(n * n * nz);
+    for z in 0..nz {
+        for y in 0..n {
+            for x in 0..n {
+                let mut d2 = (x as f64 + 0.5 - half).powi(2) + (y as f64 + 0.5 - half).powi(2);
+                if dim == 3 {
+                    d2 += (z as f64 + 0.5 - half).powi(2);
+                }
+                data.push(if d2 < r * r { 255 } else { 0 });
+            }
+        }
+    }
+    let dims = if dim == 3 { vec![n, n, n] } else { vec![n, n] };
+    RawImage {
+        dims,
+        data,
+        bits: 8,
+    }
+}
+
+/// Permeability over the cell edge squared, k / L^2, through mesh + flow.
+fn k_over_l2(dir: &Path, dim: usize, c: f64, n: usize) -> f64 {
+    let img = array_image(dim, c, n);
+    let file = dir.join(if dim == 3 { "cell.tif" } else { "cell.png" });
+    if dim == 3 {
+        write_tiff_stack(&file, &img).unwrap()
+    } else {
+        write_png(&file, &img).unwrap()
+    }
+    let voxel = 1e-5;
+    let bin = env!("CARGO_BIN_EXE_porekit");
+    let scene = dir.join("cell.h5");
+    let st = Command::new(bin)
+        .args(["-q", "mesh", "--image"])
+        .arg(&file)
+        .args([
+            "--voxel-size",
+            "1e-5",
+            "--lateral",
+            "periodic",
+            "--buffer",
+            "0",
+            "-o",
+        ])
+        .arg(&scene)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = dir.join("flow");
+    let st = Command::new(bin)
+        .args(["-q", "flow"])
+        .arg(&scene)
+        .arg("-o")
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("flow.json")).unwrap()).unwrap();
+    assert_eq!(json["converged"], true);
+    let l = n as f64 * voxel;
+    json["permeability_m2"].as_f64().unwrap() / (l * l)
+}
+
+fn check(dim: usize, c: f64, n: usize, k_ref: f64) {
+    let dir = tempfile::tempdir().unwrap();
+    let k = k_over_l2(dir.path(), dim, c, n);
+    let err = k / k_ref - 1.0;
+    eprintln!("{dim}D c = {c}, {n} voxels per cell: k/L^2 = {k:.5e}, reference {k_ref:.5e}, error {:+.2} %", 100.0 * err);
+    assert!(err.abs() < 0.03, "error {err}");
+}
+
+#[test]
+fn square_cylinder_array_c020() {
+    check(2, 0.2, 40, 1.9406e-2);
+}
+
+#[test]
+fn square_cylinder_array_c040() {
+    check(2, 0.4, 40, 4.5895e-3);
+}
+
+#[test]
+fn simple_cubic_sphere_array_c0125() {
+    check(3, 0.125, 24, 3.9850e-2);
+}
+
+#[test]
+fn simple_cubic_sphere_array_c0216() {
+    check(3, 0.216, 24, 1.9152e-2);
+}
