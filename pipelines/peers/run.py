@@ -19,6 +19,8 @@ plus porekit's own convergence criterion (default --tolerance).
 """
 import argparse
 import base64
+import hashlib
+import shutil
 import json
 import os
 import re
@@ -164,6 +166,8 @@ def run_lammps(case, nproc, steps, tag):
             except ValueError:
                 pass
     rec["trace"] = trace
+    late = [v for st, v in trace if st >= rec["steps"] // 2]
+    rec["late"] = [min(late), max(late)] if late else None
     return rec
 
 
@@ -219,6 +223,8 @@ def run_porekit(case, threads, steps, tag, tolerance="1e-12", vtk=False):
         for line in f:
             s, _t, ud = line.split(",")[:3]
             hist.append((int(s), float(ud) / d["porosity"] / u_mean_an(W)))
+    late = [v for st, v in hist if st >= d["steps"] // 2]
+    rec["late"] = [min(late), max(late)] if late else None
     rec["trace"] = hist[::max(1, len(hist) // 40)] + hist[-1:]
     return rec
 
@@ -265,7 +271,7 @@ def log(rec):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=["compare", "lammps", "porekit", "table"])
+    ap.add_argument("what", choices=["compare", "lammps", "porekit", "table", "long"])
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--no-steady", action="store_true", help="skip the long accuracy runs")
     ap.add_argument("--quick", action="store_true", help="smoke test: tiny step counts (numbers meaningless)")
@@ -276,10 +282,25 @@ def main():
     resfile = os.path.join(WORK, "results.json" if a.what in ("compare", "table") else f"results-{a.what}.json")
     if a.what == "table":
         print_table(json.load(open(resfile)))
+        long_file = os.path.join(WORK, "results-long.json")
+        if os.path.exists(long_file):
+            print_table(json.load(open(long_file)), title=LONG_TITLE)
         return
     ensure_tools(a.what != "porekit", a.what != "lammps")
     make_inputs()
+    if a.what == "long":
+        return run_long(a, resfile)
     results = dict(timing=[], steady=[], meta={})
+    if a.what != "lammps":
+        # Other people rebuild target/release concurrently: benchmark a frozen copy.
+        global POREKIT
+        frozen = os.path.join(WORK, "porekit-bin")
+        shutil.copy2(POREKIT, frozen)
+        results["meta"]["porekit_binary"] = dict(source=POREKIT, mtime=time.ctime(os.path.getmtime(POREKIT)),
+                                                 sha256=hashlib.sha256(open(frozen, "rb").read()).hexdigest()[:16],
+                                                 git=subprocess.run(["git", "-C", ROOT, "log", "-1", "--format=%h %s"],
+                                                                    capture_output=True, text=True).stdout.strip()[:80])
+        POREKIT = frozen
     if a.what != "lammps":
         info = mesh_porekit()
         results["meta"]["porekit_scenes"] = {c: {k: info[c][k] for k in ("particles_fluid", "particles_solid", "porosity",
@@ -320,36 +341,63 @@ def main():
     print_table(results)
 
 
-def print_table(results):
+LONG_TITLE = ("Long runs (2d: 60000 steps = 12 s, 3d: 15000 steps = 3 s), run concurrently with each other: "
+              "accuracy only, wall times not comparable")
+
+
+def run_long(a, resfile):
+    """Long accuracy runs, all four at once (deterministic results; wall times meaningless)."""
+    from concurrent.futures import ThreadPoolExecutor
+    global POREKIT
+    frozen = os.path.join(WORK, "porekit-bin-long")
+    shutil.copy2(POREKIT, frozen)
+    POREKIT = frozen
+    mesh_porekit()
+    n2, n3 = (60000, 15000) if not a.quick else (400, 200)
+    jobs = [lambda: run_lammps("2d", 1, n2, "2d_long"), lambda: run_porekit("2d", 1, n2, "2d_long", vtk=True),
+            lambda: run_lammps("3d", 1, n3, "3d_long"), lambda: run_porekit("3d", 1, n3, "3d_long", vtk=True)]
+    with ThreadPoolExecutor(4) as ex:
+        recs = [f.result() for f in [ex.submit(j) for j in jobs]]
+    for r in recs:
+        r["kind"] = "long, fixed steps"
+        log(r)
+    results = dict(timing=[], steady=recs, meta={})
+    json.dump(results, open(resfile, "w"), indent=1)
+    print_table(results, title=LONG_TITLE)
+
+
+def print_table(results, title="Accuracy at steady state (single runs)"):
     groups = {}
     for r in results["timing"]:
         groups.setdefault((r["case"], r["code"], r["par"]), []).append(r)
-    print()
-    print(f"Timing (median of {max(len(v) for v in groups.values()) if groups else 0} runs, fixed step count; "
-          "ps/s = particle-steps per second of wall time in the time loop)")
-    hdr = ("| case | code | threads/procs | fluid / all particles | steps | wall s (median) | fluid-ps/s | all-ps/s "
-           "| cpu/elapsed | umean/analytic at end |")
-    print(hdr)
-    print("|---" * (hdr.count("|") - 1) + "|")
-    for (case, code, par), rs in sorted(groups.items()):
-        wall = statistics.median(r["wall"] for r in rs)
-        r0 = rs[0]
-        walls = ", ".join(f"{r['wall']:.2f}" for r in rs)
-        ce = statistics.median(r["cpu"] / r["elapsed"] for r in rs)
-        print(f"| {case} | {code} | {par} | {r0['fluid']} / {r0['total']} | {r0['steps']} | {wall:.2f} ({walls}) "
-              f"| {r0['fluid'] * r0['steps'] / wall / 1e6:.2f} M | {r0['total'] * r0['steps'] / wall / 1e6:.2f} M "
-              f"| {ce:.2f} | {r0['umean']:.4f} |")
+    if groups:
+        print()
+        print(f"Timing (median of {max(len(v) for v in groups.values()) if groups else 0} runs, fixed step count; "
+              "ps/s = particle-steps per second of wall time in the time loop)")
+        hdr = ("| case | code | threads/procs | fluid / all particles | steps | wall s (median) | fluid-ps/s | all-ps/s "
+               "| cpu/elapsed | fluid-ps per CPU-s | load | umean/analytic at end |")
+        print(hdr)
+        print("|---" * (hdr.count("|") - 1) + "|")
+        for (case, code, par), rs in sorted(groups.items()):
+            wall = statistics.median(r["wall"] for r in rs)
+            r0 = rs[0]
+            walls = ", ".join(f"{r['wall']:.2f}" for r in rs)
+            ce = statistics.median(r["cpu"] / r["elapsed"] for r in rs)
+            pcpu = statistics.median(r["fluid"] * r["steps"] / r["cpu"] for r in rs)
+            ld = statistics.median(r["load"] for r in rs)
+            print(f"| {case} | {code} | {par} | {r0['fluid']} / {r0['total']} | {r0['steps']} | {wall:.2f} ({walls}) "
+                  f"| {r0['fluid'] * r0['steps'] / wall / 1e6:.2f} M | {r0['total'] * r0['steps'] / wall / 1e6:.2f} M "
+                  f"| {ce:.2f} | {pcpu / 1e6:.2f} M | {ld:.1f} | {r0['umean']:.4f} |")
     if results.get("steady"):
         print()
-        print("Accuracy at steady state (single runs)")
+        print(title)
         print("| case | code | run | steps | simulated s | wall s | umean/analytic | umax/analytic |")
         print("|---|---|---|---|---|---|---|---|")
         for r in results["steady"]:
             sim = r.get("sim_time", r["steps"] * 2.0e-4)
             um = f"{r['umax']:.4f}" if r.get("umax") is not None else "-"
-            tr = [v for s, v in r["trace"] if s >= r["steps"] // 2]
-            spread = f" (last half {min(tr):.4f}..{max(tr):.4f})" if tr else ""
-            conv = "" if r["code"] == "LAMMPS" else (" converged" if r.get("converged") else " not converged")
+            spread = f" (2nd half {r['late'][0]:.4f}..{r['late'][1]:.4f})" if r.get("late") else ""
+            conv = "" if r["code"] == "LAMMPS" or "fixed" in r["kind"] else (" (converged)" if r.get("converged") else " (NOT converged)")
             print(f"| {r['case']} | {r['code']} {r['par']} | {r['kind']}{conv} | {r['steps']} | {sim:.3f} | {r['wall']:.1f} "
                   f"| {r['umean']:.4f}{spread} | {um} |")
 

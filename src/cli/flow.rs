@@ -50,6 +50,9 @@ pub struct FlowArgs {
     /// Number density by `continuity` (default) or `summation`.
     #[arg(long)]
     pub density_method: Option<String>,
+    /// Particle-shifting coefficient (0 disables; 0.5 slows the long-run drift on curved walls); default 0.
+    #[arg(long)]
+    pub shifting: Option<f64>,
     /// Write the final velocity field as flow.vtu (flow-<axis>.vtu with --axis all).
     #[arg(long)]
     #[serde(default)]
@@ -113,6 +116,12 @@ impl FlowArgs {
             Some("summation") => DensityMethod::Summation,
             Some(other) => bail!("--density-method must be continuity or summation, got {other:?}"),
         };
+        if let Some(b) = a.shifting {
+            if !(0.0..=1.0).contains(&b) {
+                bail!("--shifting must lie in [0, 1], got {b}");
+            }
+            spec.shifting = b;
+        }
         Ok(FlowSettings {
             scene: a.scene.clone(),
             output,
@@ -137,6 +146,7 @@ impl FlowArgs {
             sound_speed: self.sound_speed.or(o.sound_speed),
             background_pressure: self.background_pressure.or(o.background_pressure),
             density_method: self.density_method.or(o.density_method),
+            shifting: self.shifting.or(o.shifting),
             vtk: self.vtk || o.vtk,
         }
     }

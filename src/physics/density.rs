@@ -63,3 +63,40 @@ pub fn continuity_rate<const D: usize>(
         *rate = sum;
     });
 }
+
+/// Particle shifting (Lind et al. 2012, in the Fickian form): `dx_i = -beta h^2 grad C_i`,
+/// `grad C_i = sum_j V_j grad_i W_ij`, pushing each fluid particle down the gradient of the
+/// kernel particle concentration (wall particles included, so walls repel). It keeps the
+/// distribution uniform as particles stream past obstacles; on a perfect lattice it is zero.
+/// Each shift is capped at `max_step` (m).
+pub fn shifting<const D: usize>(
+    out: &mut [Vector<D>],
+    positions: &[Vector<D>],
+    neighbors: &NeighborList,
+    kernel: &Kernel,
+    domain: &Domain<D>,
+    volume: Real,
+    beta: Real,
+    max_step: Real,
+) {
+    let r2max = kernel.support * kernel.support;
+    let scale = beta * kernel.h * kernel.h * volume;
+    out.par_iter_mut().enumerate().for_each(|(i, dx)| {
+        let xi = positions[i];
+        let mut grad = Vector::<D>::zeros();
+        for &j in neighbors.of(i) {
+            let d = domain.min_image(xi - positions[j as usize]);
+            let r2 = d.norm_squared();
+            if r2 < r2max && r2 > 0.0 {
+                let r = r2.sqrt();
+                grad += (kernel.dw_dr(r) / r) * d;
+            }
+        }
+        let mut step = -scale * grad;
+        let len = step.norm();
+        if len > max_step {
+            step *= max_step / len;
+        }
+        *dx = step;
+    });
+}

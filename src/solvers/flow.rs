@@ -9,7 +9,7 @@
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::{CellList, NeighborError, NeighborList};
-use crate::physics::density::{continuity_rate, number_density};
+use crate::physics::density::{continuity_rate, number_density, shifting};
 use crate::physics::eos::LinearEos;
 use crate::physics::momentum::{accelerations, Fields};
 use crate::physics::wall::{extrapolate, WallState};
@@ -35,6 +35,8 @@ pub struct FlowParams<const D: usize> {
     pub density_error_limit: Real,
     /// How the fluid number density is obtained.
     pub density_method: DensityMethod,
+    /// Particle-shifting coefficient beta (0 disables shifting).
+    pub shifting: Real,
 }
 
 /// Number density by kernel summation (the seeds' form) or by the continuity equation.
@@ -91,6 +93,7 @@ pub struct FlowSolver<const D: usize> {
     pub pressure: Vec<Real>,
     accel: Vec<Vector<D>>,
     density_rate: Vec<Real>,
+    shift: Vec<Vector<D>>,
     fluid_neighbors: NeighborList,
     wall_neighbors: NeighborList,
     /// Distance the fastest particle may have covered since the last neighbour build (m).
@@ -129,6 +132,11 @@ impl<const D: usize> FlowSolver<D> {
             number_density: vec![n0; n],
             pressure: vec![params.background_pressure; n],
             accel: vec![Vector::<D>::zeros(); p.n_fluid],
+            shift: if params.shifting > 0.0 {
+                vec![Vector::<D>::zeros(); p.n_fluid]
+            } else {
+                Vec::new()
+            },
             density_rate: if params.density_method == DensityMethod::Continuity {
                 vec![0.0; p.n_fluid]
             } else {
@@ -275,6 +283,25 @@ impl<const D: usize> FlowSolver<D> {
             self.positions[i] = self.domain.wrap(self.positions[i] + dt * v);
         }
         self.travelled += vmax2.sqrt() * dt;
+        if self.params.shifting > 0.0 {
+            let max_step = 0.01 * self.kernel.h;
+            shifting(
+                &mut self.shift,
+                &self.positions,
+                &self.fluid_neighbors,
+                &self.kernel,
+                &self.domain,
+                self.spacing.powi(D as i32),
+                self.params.shifting,
+                max_step,
+            );
+            let mut smax: Real = 0.0;
+            for (x, s) in self.positions[..nf].iter_mut().zip(&self.shift) {
+                *x = self.domain.wrap(*x + s);
+                smax = smax.max(s.norm_squared());
+            }
+            self.travelled += smax.sqrt();
+        }
         if 2.0 * self.travelled > self.params.skin {
             self.rebuild_neighbors()?;
         }
@@ -475,6 +502,8 @@ pub struct RunSpec {
     pub tolerance: Real,
     pub max_steps: usize,
     pub density_method: DensityMethod,
+    /// Particle-shifting coefficient (0 disables).
+    pub shifting: Real,
 }
 
 impl Default for RunSpec {
@@ -489,6 +518,7 @@ impl Default for RunSpec {
             tolerance: 1e-4,
             max_steps: 2_000_000,
             density_method: DensityMethod::Continuity,
+            shifting: 0.0,
         }
     }
 }
@@ -559,6 +589,7 @@ pub fn plan_run<const D: usize>(
         skin: 0.3 * h,
         density_error_limit: 0.1,
         density_method: spec.density_method,
+        shifting: spec.shifting,
     };
     let ctl = SteadyControl {
         tolerance: spec.tolerance,

@@ -1,0 +1,583 @@
+//! Run time versus error: permeability of the validation cases (VALIDATION S1, S4, S3) at
+//! several resolutions, each run to steady state with the default `RunSpec` tolerance.
+//!
+//! `cargo run --release --example convergence -- OUT [CASE...]`
+//!
+//! Cases: `slit` (2D plane Poiseuille, built in-process through `mesh::build_scene`),
+//! `cylinders` (2D square array, c = 0.2) and `spheres` (3D simple-cubic array, c = 0.125);
+//! the arrays go through the user's path, a voxelised image meshed and run by the `porekit`
+//! binary (`$POREKIT_BIN`, or `$PORKEIT_BIN`, default `target/release/porekit`), as in
+//! `tests/flow_arrays.rs`. With no CASE all three run.
+//!
+//! Writes `OUT/convergence.csv`, `OUT/convergence.svg` (log-log |error| versus wall time)
+//! and prints a markdown table. Wall time is measured around mesh + flow (for the arrays:
+//! both `porekit` processes, file output included).
+
+use porekit::geometry::primitives::Slit;
+use porekit::io::image::{write_png, write_tiff_stack, RawImage};
+use porekit::kernel::{Kernel, KernelKind};
+use porekit::math::{Domain, Vector};
+use porekit::mesh::{build_scene, MeshParams, RelaxParams};
+use porekit::solvers::flow::{plan_run, FlowSolver, RunSpec};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+/// Slit aperture, kinematic viscosity and Stokes drive (S1, linearity test of
+/// `tests/flow_slit.rs`).
+const SLIT_B: f64 = 12.0;
+const SLIT_NU: f64 = 0.25;
+const SLIT_G: f64 = 1e-5;
+const SLIT_N: [usize; 5] = [8, 12, 16, 24, 32];
+
+/// Square cylinder array c = 0.2: k/L^2 from Sangani & Acrivos Table 1 (S4).
+const CYL_C: f64 = 0.2;
+const CYL_REF: f64 = 1.9406e-2;
+const CYL_N: [usize; 4] = [20, 30, 40, 50];
+
+/// Simple-cubic sphere array c = 0.125: k/L^2 from Zick & Homsy Table 2 (S3).
+const SPH_C: f64 = 0.125;
+const SPH_REF: f64 = 3.9850e-2;
+const SPH_N: [usize; 5] = [12, 16, 20, 24, 28];
+
+/// Voxel size of the array images (m), as in `tests/flow_arrays.rs`.
+const VOXEL: f64 = 1e-5;
+
+struct Row {
+    case: &'static str,
+    /// Particles across the aperture (slit) or voxels per cell edge (arrays).
+    resolution: usize,
+    fluid: usize,
+    steps: usize,
+    wall: f64,
+    /// k / L^2 with L the aperture (slit) or the cell edge (arrays).
+    k_reduced: f64,
+    reference: f64,
+    /// Arrays: solid fraction of the voxelised image, and the reference moved from the nominal
+    /// `c` to it with the dilute series (`k_ref * series(c_image) / series(c)`).
+    image: Option<(f64, f64)>,
+    converged: bool,
+}
+
+impl Row {
+    /// Signed error against the reference (%).
+    fn error_pct(&self) -> f64 {
+        100.0 * (self.k_reduced / self.reference - 1.0)
+    }
+
+    /// Signed error against the reference moved to the image's solid fraction (%).
+    fn image_error_pct(&self) -> Option<f64> {
+        self.image
+            .map(|(_, k_ref)| 100.0 * (self.k_reduced / k_ref - 1.0))
+    }
+}
+
+/// k/L^2 of a square cylinder array from the dilute series of Hasimoto / Sangani & Acrivos
+/// (VALIDATION S4; 1.5 % off the table at c = 0.2, used only for its slope in c).
+fn cylinders_series(c: f64) -> f64 {
+    (-0.5 * c.ln() - 0.738 + c - 0.887 * c * c + 2.038 * c.powi(3)) / (4.0 * std::f64::consts::PI)
+}
+
+/// k/L^2 of a simple-cubic sphere array from the dilute series for 1/K (VALIDATION S3;
+/// within 0.1 % of Zick & Homsy up to c = 0.125), `k/L^2 = (1/K) L / (6 pi a)`.
+fn spheres_series(c: f64) -> f64 {
+    let inv_k = 1.0 - 1.7601 * c.cbrt() + c - 1.5593 * c * c + 3.9799 * c.powf(8.0 / 3.0)
+        - 3.0734 * c.powf(10.0 / 3.0);
+    let a_over_l = (3.0 * c / (4.0 * std::f64::consts::PI)).cbrt();
+    inv_k / (6.0 * std::f64::consts::PI * a_over_l)
+}
+
+/// 2D slit of aperture `SLIT_B` with `n` particles across, periodic along x.
+fn slit(n: usize) -> Row {
+    let dx = SLIT_B / n as f64;
+    let ratio = 1.3;
+    let kernel = Kernel::new(KernelKind::WendlandC2, ratio * dx, 2);
+    // The periodic edge must exceed twice the neighbour range (support + skin, the skin being
+    // 0.3 h in `plan_run`), or `FlowSolver::new` refuses it; keep at least 8 spacings and
+    // 2.2 supports.
+    let range = kernel.support + 0.3 * kernel.h;
+    let cells = [8.0, 2.2 * kernel.support / dx, 2.0 * range / dx + 1.0]
+        .into_iter()
+        .fold(0.0, f64::max)
+        .ceil();
+    let domain = Domain::new(
+        Vector::<2>::zeros(),
+        Vector::<2>::new(cells * dx, SLIT_B),
+        [true, false],
+    );
+    let params = MeshParams {
+        domain,
+        spacing: dx,
+        kernel,
+        flow_axis: 0,
+        relax: RelaxParams::default(),
+    };
+    let spec = RunSpec {
+        density: 1.0,
+        viscosity: SLIT_NU,
+        acceleration: Some(SLIT_G),
+        ..RunSpec::default()
+    };
+    let start = Instant::now();
+    let geometry = Slit {
+        axis: 1,
+        lo: 0.0,
+        hi: SLIT_B,
+    };
+    let (scene, _) = build_scene(&geometry, &params, 1.0, None, 0, "slit".into())
+        .unwrap_or_else(|e| panic!("slit mesh at n = {n}: {e}"));
+    let (flow, ctl) = plan_run(&scene, &spec, 0);
+    let mut solver = FlowSolver::new(&scene, flow)
+        .unwrap_or_else(|e| panic!("slit flow set-up at n = {n}: {e}"));
+    let out = solver
+        .run_to_steady(&ctl, |_, _| {})
+        .unwrap_or_else(|e| panic!("slit flow at n = {n}: {e}"));
+    let wall = start.elapsed().as_secs_f64();
+    // Porosity 1 (the domain is the open slit): U_D is the mean velocity, k = nu U / g.
+    let k = SLIT_NU * solver.darcy_velocity()[0] / SLIT_G;
+    Row {
+        case: "slit-2d",
+        resolution: n,
+        fluid: scene.particles.n_fluid,
+        steps: solver.steps,
+        wall,
+        k_reduced: k / (SLIT_B * SLIT_B),
+        reference: 1.0 / 12.0,
+        image: None,
+        converged: out.converged,
+    }
+}
+
+/// One disk (2D) or sphere (3D) of solid fraction `c` centred in a periodic cell of `n`
+/// voxels (the image of `tests/flow_arrays.rs`).
+fn array_image(dim: usize, c: f64, n: usize) -> RawImage {
+    let pi = std::f64::consts::PI;
+    let r = if dim == 2 {
+        n as f64 * (c / pi).sqrt()
+    } else {
+        n as f64 * (3.0 * c / (4.0 * pi)).cbrt()
+    };
+    let half = 0.5 * n as f64;
+    let nz = if dim == 3 { n } else { 1 };
+    let mut data = Vec::with_capacity(n * n * nz);
+    for z in 0..nz {
+        for y in 0..n {
+            for x in 0..n {
+                let mut d2 = (x as f64 + 0.5 - half).powi(2) + (y as f64 + 0.5 - half).powi(2);
+                if dim == 3 {
+                    d2 += (z as f64 + 0.5 - half).powi(2);
+                }
+                data.push(if d2 < r * r { 255 } else { 0 });
+            }
+        }
+    }
+    let dims = if dim == 3 { vec![n, n, n] } else { vec![n, n] };
+    RawImage {
+        dims,
+        data,
+        bits: 8,
+    }
+}
+
+fn porekit_bin() -> PathBuf {
+    std::env::var_os("POREKIT_BIN")
+        .or_else(|| std::env::var_os("PORKEIT_BIN"))
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("target/release/porekit"))
+}
+
+/// The number after `"key":` in the flat, pretty-printed `flow.json`.
+fn json_field(text: &str, key: &str) -> Option<String> {
+    let pat = format!("\"{key}\":");
+    let rest = text[text.find(&pat)? + pat.len()..].trim_start();
+    let end = rest.find([',', '\n', '}']).unwrap_or(rest.len());
+    Some(rest[..end].trim().to_string())
+}
+
+fn run_porekit(bin: &Path, args: &[&std::ffi::OsStr]) {
+    let status = Command::new(bin)
+        .args(args)
+        .status()
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", bin.display()));
+    assert!(
+        status.success(),
+        "{} {args:?} failed: {status}",
+        bin.display()
+    );
+}
+
+/// Periodic array cell of `n` voxels through `porekit mesh` and `porekit flow`.
+fn array(case: &'static str, dim: usize, c: f64, n: usize, reference: f64, work: &Path) -> Row {
+    let dir = work.join(format!("{case}-{n}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let img = array_image(dim, c, n);
+    let c_image = img.data.iter().filter(|&&v| v > 0).count() as f64 / img.n_voxels() as f64;
+    let series = if dim == 3 {
+        spheres_series
+    } else {
+        cylinders_series
+    };
+    let file = dir.join(if dim == 3 { "cell.tif" } else { "cell.png" });
+    if dim == 3 {
+        write_tiff_stack(&file, &img).unwrap();
+    } else {
+        write_png(&file, &img).unwrap();
+    }
+    let bin = porekit_bin();
+    let scene = dir.join("cell.h5");
+    let flow = dir.join("flow");
+    let start = Instant::now();
+    run_porekit(
+        &bin,
+        &[
+            "-q".as_ref(),
+            "mesh".as_ref(),
+            "--image".as_ref(),
+            file.as_os_str(),
+            "--voxel-size".as_ref(),
+            format!("{VOXEL:e}").as_ref(),
+            "--lateral".as_ref(),
+            "periodic".as_ref(),
+            "--buffer".as_ref(),
+            "0".as_ref(),
+            "-o".as_ref(),
+            scene.as_os_str(),
+        ],
+    );
+    run_porekit(
+        &bin,
+        &[
+            "-q".as_ref(),
+            "flow".as_ref(),
+            scene.as_os_str(),
+            "-o".as_ref(),
+            flow.as_os_str(),
+        ],
+    );
+    let wall = start.elapsed().as_secs_f64();
+    let json_path = flow.join("flow.json");
+    let text = std::fs::read_to_string(&json_path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", json_path.display()));
+    let field = |key: &str| -> String {
+        json_field(&text, key).unwrap_or_else(|| panic!("no {key:?} in {}", json_path.display()))
+    };
+    let k: f64 = field("permeability_m2").parse().unwrap();
+    let l = n as f64 * VOXEL;
+    Row {
+        case,
+        resolution: n,
+        fluid: field("particles_fluid").parse().unwrap(),
+        steps: field("steps").parse().unwrap(),
+        wall,
+        k_reduced: k / (l * l),
+        reference,
+        image: Some((c_image, reference * series(c_image) / series(c))),
+        converged: field("converged") == "true",
+    }
+}
+
+fn markdown(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "| case | resolution | fluid particles | steps | wall (s) | k/L^2 | reference | error (%) | image c | error at image c (%) |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.2} | {:.5e} | {:.5e} | {:+.3}{} | {} | {} |",
+            r.case,
+            r.resolution,
+            r.fluid,
+            r.steps,
+            r.wall,
+            r.k_reduced,
+            r.reference,
+            r.error_pct(),
+            if r.converged { "" } else { " (not converged)" },
+            r.image.map_or("-".into(), |(c, _)| format!("{c:.4}")),
+            r.image_error_pct()
+                .map_or("-".into(), |e| format!("{e:+.3}"))
+        )
+        .unwrap();
+    }
+    s
+}
+
+fn csv(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "case,resolution,fluid_particles,steps,wall_seconds,k_over_l2,reference,error_percent,converged,image_solid_fraction,reference_at_image_c,error_percent_at_image_c\n",
+    );
+    for r in rows {
+        writeln!(
+            s,
+            "{},{},{},{},{:.4},{:.6e},{:.6e},{:.4},{},{},{},{}",
+            r.case,
+            r.resolution,
+            r.fluid,
+            r.steps,
+            r.wall,
+            r.k_reduced,
+            r.reference,
+            r.error_pct(),
+            r.converged,
+            r.image.map_or(String::new(), |(c, _)| format!("{c:.6}")),
+            r.image.map_or(String::new(), |(_, k)| format!("{k:.6e}")),
+            r.image_error_pct()
+                .map_or(String::new(), |e| format!("{e:.4}"))
+        )
+        .unwrap();
+    }
+    s
+}
+
+/// Decades `[lo, hi]` (powers of ten) covering the positive values.
+fn decades(values: impl Iterator<Item = f64>) -> (i32, i32) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0, 1);
+    }
+    let (a, b) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+    (a, if b > a { b } else { a + 1 })
+}
+
+/// Log-log plot of |error| (%) versus wall seconds, one polyline with markers per case.
+fn svg(rows: &[Row]) -> String {
+    const W: f64 = 800.0;
+    const H: f64 = 480.0;
+    let (left, right, top, bottom) = (80.0, 250.0, 30.0, 60.0);
+    let (pw, ph) = (W - left - right, H - top - bottom);
+    // |error| of exactly zero cannot sit on a log axis: floor it far below the others.
+    let abs_err = |r: &Row| r.error_pct().abs().max(1e-6);
+    let (x0, x1) = decades(rows.iter().map(|r| r.wall.max(1e-6)));
+    let (y0, y1) = decades(rows.iter().map(abs_err));
+    let px = |t: f64| left + pw * (t.max(1e-6).log10() - x0 as f64) / (x1 - x0) as f64;
+    let py = |e: f64| top + ph * (1.0 - (e.log10() - y0 as f64) / (y1 - y0) as f64);
+
+    let mut s = String::new();
+    writeln!(
+        s,
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="12">
+<rect x="0" y="0" width="{W}" height="{H}" fill="white"/>"#
+    )
+    .unwrap();
+    // Grid: decades solid, 2..9 faint.
+    for d in x0..=x1 {
+        for m in 1..10 {
+            if d == x1 && m > 1 {
+                break;
+            }
+            let x = px(m as f64 * 10f64.powi(d));
+            let (stroke, width) = if m == 1 {
+                ("#bbbbbb", 1.0)
+            } else {
+                ("#eeeeee", 0.7)
+            };
+            writeln!(s, r#"<line x1="{x:.1}" y1="{top}" x2="{x:.1}" y2="{:.1}" stroke="{stroke}" stroke-width="{width}"/>"#, top + ph).unwrap();
+            if m == 1 {
+                writeln!(
+                    s,
+                    r#"<text x="{x:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
+                    top + ph + 18.0,
+                    tick_label(d)
+                )
+                .unwrap();
+            }
+        }
+    }
+    for d in y0..=y1 {
+        for m in 1..10 {
+            if d == y1 && m > 1 {
+                break;
+            }
+            let y = py(m as f64 * 10f64.powi(d));
+            let (stroke, width) = if m == 1 {
+                ("#bbbbbb", 1.0)
+            } else {
+                ("#eeeeee", 0.7)
+            };
+            writeln!(s, r#"<line x1="{left}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="{stroke}" stroke-width="{width}"/>"#, left + pw).unwrap();
+            if m == 1 {
+                writeln!(
+                    s,
+                    r#"<text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"#,
+                    left - 6.0,
+                    y + 4.0,
+                    tick_label(d)
+                )
+                .unwrap();
+            }
+        }
+    }
+    writeln!(
+        s,
+        r#"<rect x="{left}" y="{top}" width="{pw}" height="{ph}" fill="none" stroke="black"/>
+<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="14">wall time, mesh + flow (s)</text>
+<text x="20" y="{:.1}" text-anchor="middle" font-size="14" transform="rotate(-90 20 {:.1})">|error in k| (%)</text>
+<text x="{:.1}" y="18" text-anchor="middle" font-size="14">porekit: error against reference vs run time</text>"#,
+        left + 0.5 * pw,
+        H - 15.0,
+        top + 0.5 * ph,
+        top + 0.5 * ph,
+        left + 0.5 * pw
+    )
+    .unwrap();
+
+    let styles = [
+        ("#1f77b4", "circle"),
+        ("#d62728", "square"),
+        ("#2ca02c", "triangle"),
+        ("#9467bd", "circle"),
+    ];
+    let mut cases: Vec<&str> = Vec::new();
+    for r in rows {
+        if !cases.contains(&r.case) {
+            cases.push(r.case);
+        }
+    }
+    for (i, case) in cases.iter().enumerate() {
+        let (color, shape) = styles[i % styles.len()];
+        let pts: Vec<(f64, f64, usize)> = rows
+            .iter()
+            .filter(|r| r.case == *case)
+            .map(|r| (px(r.wall), py(abs_err(r)), r.resolution))
+            .collect();
+        let line: Vec<String> = pts
+            .iter()
+            .map(|(x, y, _)| format!("{x:.1},{y:.1}"))
+            .collect();
+        writeln!(
+            s,
+            r#"<polyline points="{}" fill="none" stroke="{color}" stroke-width="1.8"/>"#,
+            line.join(" ")
+        )
+        .unwrap();
+        for &(x, y, n) in &pts {
+            s.push_str(&marker(shape, x, y, color));
+            writeln!(
+                s,
+                r#"<text x="{:.1}" y="{:.1}" font-size="10" fill="{color}">{n}</text>"#,
+                x + 6.0,
+                y - 6.0
+            )
+            .unwrap();
+        }
+        // Legend entry.
+        let (lx, ly) = (left + pw + 15.0, top + 20.0 + 22.0 * i as f64);
+        writeln!(
+            s,
+            r#"<line x1="{lx:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{color}" stroke-width="1.8"/>"#,
+            lx + 30.0
+        )
+        .unwrap();
+        s.push_str(&marker(shape, lx + 15.0, ly, color));
+        writeln!(
+            s,
+            r#"<text x="{:.1}" y="{:.1}">{}</text>"#,
+            lx + 38.0,
+            ly + 4.0,
+            legend_name(case)
+        )
+        .unwrap();
+    }
+    writeln!(
+        s,
+        r#"<text x="{:.1}" y="{:.1}" font-size="10">labels: particles across</text>
+<text x="{:.1}" y="{:.1}" font-size="10">aperture / per cell edge</text>
+</svg>"#,
+        left + pw + 15.0,
+        top + 30.0 + 22.0 * cases.len() as f64,
+        left + pw + 15.0,
+        top + 43.0 + 22.0 * cases.len() as f64
+    )
+    .unwrap();
+    s
+}
+
+fn tick_label(d: i32) -> String {
+    if (-3..=3).contains(&d) {
+        let v = 10f64.powi(d);
+        format!("{v}")
+    } else {
+        format!("1e{d}")
+    }
+}
+
+fn legend_name(case: &str) -> &str {
+    match case {
+        "slit-2d" => "slit 2D (S1)",
+        "cylinders-2d" => "cylinders 2D, c = 0.2 (S4)",
+        "spheres-3d" => "spheres SC 3D, c = 0.125 (S3)",
+        other => other,
+    }
+}
+
+fn marker(shape: &str, x: f64, y: f64, color: &str) -> String {
+    match shape {
+        "square" => format!(
+            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"8\" height=\"8\" fill=\"{color}\"/>\n",
+            x - 4.0,
+            y - 4.0
+        ),
+        "triangle" => format!(
+            "<polygon points=\"{:.1},{:.1} {:.1},{:.1} {:.1},{:.1}\" fill=\"{color}\"/>\n",
+            x,
+            y - 5.0,
+            x - 5.0,
+            y + 4.0,
+            x + 5.0,
+            y + 4.0
+        ),
+        _ => format!("<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"4\" fill=\"{color}\"/>\n"),
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let Some(out) = args.first().map(PathBuf::from) else {
+        eprintln!("usage: convergence OUT [slit|cylinders|spheres ...]");
+        std::process::exit(2);
+    };
+    let wanted = |case: &str| args.len() < 2 || args[1..].iter().any(|a| a == case);
+    std::fs::create_dir_all(&out).unwrap();
+    let work = out.join("work");
+    let mut rows = Vec::new();
+    let mut report = |r: Row| {
+        eprintln!(
+            "{} n = {}: k/L^2 = {:.5e} (ref {:.5e}), error {:+.3} %, {} fluid, {} steps, {:.2} s{}",
+            r.case,
+            r.resolution,
+            r.k_reduced,
+            r.reference,
+            r.error_pct(),
+            r.fluid,
+            r.steps,
+            r.wall,
+            if r.converged { "" } else { ", NOT converged" }
+        );
+        rows.push(r);
+    };
+    if wanted("slit") {
+        for n in SLIT_N {
+            report(slit(n));
+        }
+    }
+    if wanted("cylinders") {
+        for n in CYL_N {
+            report(array("cylinders-2d", 2, CYL_C, n, CYL_REF, &work));
+        }
+    }
+    if wanted("spheres") {
+        for n in SPH_N {
+            report(array("spheres-3d", 3, SPH_C, n, SPH_REF, &work));
+        }
+    }
+    std::fs::write(out.join("convergence.csv"), csv(&rows)).unwrap();
+    std::fs::write(out.join("convergence.svg"), svg(&rows)).unwrap();
+    print!("{}", markdown(&rows));
+}

@@ -1,0 +1,45 @@
+# Quick start: set up, build, and run the stages on the bundled samples.
+#   make -C pipelines/quickstart          # install HDF5 if missing, build, mesh + flow the samples
+#   make -C pipelines/quickstart test     # install HDF5 if missing, run the test suite
+ROOT    := $(abspath $(CURDIR)/../..)
+PK      := $(ROOT)/target/release/porekit
+OUT     := $(CURDIR)/out
+SAMPLES := $(ROOT)/samples
+
+.PHONY: all deps build test clean
+all: $(OUT)/pack2d-flow/flow.json $(OUT)/spheres64-flow/flow.json
+	@echo; echo "== results"; \
+	for f in $^; do python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(sys.argv[1], 'k =', '%.4e m^2 = %.4e mD' % (d['permeability_m2'], d['permeability_mD']), 'converged' if d['converged'] else 'NOT converged')" $$f; done
+
+# System library for the hdf5 crate (Debian/Ubuntu).
+deps:
+	@if ! dpkg -s libhdf5-dev >/dev/null 2>&1 || ! command -v pkg-config >/dev/null 2>&1; then \
+		echo "installing libhdf5-dev and pkg-config"; \
+		SUDO=$$( [ "$$(id -u)" -eq 0 ] || echo sudo ); \
+		$$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq libhdf5-dev pkg-config; \
+	fi
+
+build: deps
+	cd $(ROOT) && cargo build --release
+
+$(PK): build
+
+# 2D: seed 002's basic model, a random grain pack (reduced units: spacing 0.5).
+$(OUT)/pack2d.h5: $(SAMPLES)/seed002_basic.toml | build
+	mkdir -p $(OUT)
+	$(PK) mesh --packing $< -o $@ --vtk $(OUT)/pack2d.vtu
+$(OUT)/pack2d-flow/flow.json: $(OUT)/pack2d.h5
+	$(PK) flow $< -o $(OUT)/pack2d-flow --density 1 --viscosity 0.25 --acceleration 1e-5 --vtk
+
+# 3D: a 64^3 voxel random sphere pack, voxel 5 um, walls on the lateral faces.
+$(OUT)/spheres64.h5: $(SAMPLES)/spheres64.tif | build
+	mkdir -p $(OUT)
+	$(PK) mesh --image $< --voxel-size 5e-6 -o $@ --vtk $(OUT)/spheres64.vtu
+$(OUT)/spheres64-flow/flow.json: $(OUT)/spheres64.h5
+	$(PK) flow $< -o $(OUT)/spheres64-flow --vtk
+
+test: deps
+	cd $(ROOT) && cargo test --release
+
+clean:
+	rm -rf $(OUT)
