@@ -29,14 +29,15 @@ $(OUT)/pack2d.h5: $(SAMPLES)/seed002_basic.toml | build
 	mkdir -p $(OUT)
 	$(PK) mesh --packing $< -o $@ --vtk $(OUT)/pack2d.vtu
 $(OUT)/pack2d-flow/flow.json: $(OUT)/pack2d.h5
-	$(PK) flow $< -o $(OUT)/pack2d-flow --density 1 --viscosity 0.25 --acceleration 1e-5 --vtk
+	$(PK) flow $< -o $(OUT)/pack2d-flow --density 1 --viscosity 0.25 --acceleration 1e-5 --tolerance 1e-3 --vtk
 
-# 3D: a 64^3 voxel random sphere pack, voxel 5 um, walls on the lateral faces.
+# 3D: a 32^3 crop of the 64^3 voxel random sphere pack, voxel 5 um, walls on the lateral
+# faces, water at Re ~ 0.01 (the drive is chosen automatically).
 $(OUT)/spheres64.h5: $(SAMPLES)/spheres64.tif | build
 	mkdir -p $(OUT)
-	$(PK) mesh --image $< --voxel-size 5e-6 -o $@ --vtk $(OUT)/spheres64.vtu
+	$(PK) mesh --image $< --voxel-size 5e-6 --crop 0:32,0:32,0:32 -o $@ --vtk $(OUT)/spheres64.vtu
 $(OUT)/spheres64-flow/flow.json: $(OUT)/spheres64.h5
-	$(PK) flow $< -o $(OUT)/spheres64-flow --vtk
+	$(PK) flow $< -o $(OUT)/spheres64-flow --tolerance 1e-3 --vtk
 
 test: deps
 	cd $(ROOT) && cargo test --release
