@@ -15,18 +15,26 @@ use crate::math::Real;
 /// VALIDATION N1). Used as the EOS reference so a lattice start is at rest.
 pub fn lattice_number_density(kind: KernelKind, h: Real, dx: Real, dim: usize) -> Real {
     let k = Kernel::new(kind, h, dim);
-    let m = (k.support / dx).ceil() as i64;
     let mut sum = 0.0;
+    for_each_lattice_offset(k.support, dx, dim, |r, _| sum += k.w(r));
+    sum
+}
+
+/// Call `f(r, y)` for every site of a perfect square/cubic lattice of spacing `dx` within
+/// `reach` of the origin (origin included), with `y` the site's second coordinate.
+fn for_each_lattice_offset(reach: Real, dx: Real, dim: usize, mut f: impl FnMut(Real, Real)) {
+    let m = (reach / dx).ceil() as i64;
     for i in -m..=m {
         for j in -m..=m {
             let zs = if dim == 3 { -m..=m } else { 0..=0 };
             for l in zs {
-                let r = dx * ((i * i + j * j + l * l) as Real).sqrt();
-                sum += k.w(r);
+                f(
+                    dx * ((i * i + j * j + l * l) as Real).sqrt(),
+                    j as Real * dx,
+                );
             }
         }
     }
-    sum
 }
 
 /// Lattice consistency of the Morris viscous operator: the discrete Laplacian of `y^2/2` on a
@@ -37,20 +45,12 @@ pub fn lattice_laplacian_factor(kind: KernelKind, h: Real, dx: Real, dim: usize)
     let k = Kernel::new(kind, h, dim);
     let n0 = lattice_number_density(kind, h, dx, dim);
     let eta2 = 0.01 * h * h;
-    let m = (k.support / dx).ceil() as i64;
     let mut sum = 0.0;
-    for i in -m..=m {
-        for j in -m..=m {
-            let zs = if dim == 3 { -m..=m } else { 0..=0 };
-            for l in zs {
-                let r = dx * ((i * i + j * j + l * l) as Real).sqrt();
-                if r > 0.0 {
-                    let y = j as Real * dx;
-                    sum -= y * y * k.dw_dr(r) * r / (r * r + eta2);
-                }
-            }
+    for_each_lattice_offset(k.support, dx, dim, |r, y| {
+        if r > 0.0 {
+            sum -= y * y * k.dw_dr(r) * r / (r * r + eta2);
         }
-    }
+    });
     sum / n0
 }
 
