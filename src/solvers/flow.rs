@@ -454,21 +454,17 @@ impl<const D: usize> FlowSolver<D> {
             let s = self.sample(ctl.axis);
             on_sample(self, &s);
             samples.push(s);
-            // Steady when every sample of the last window lies within the tolerance of the
-            // latest one (a plain end-to-end difference would stop at a turning point).
-            let n = samples.len();
-            if n > ctl.samples_per_window {
-                let now = samples[n - 1].darcy_velocity;
-                let window = &samples[n - 1 - ctl.samples_per_window..n - 1];
-                if now != 0.0
-                    && window
-                        .iter()
-                        .all(|s| ((now - s.darcy_velocity) / now).abs() < ctl.tolerance)
-                {
-                    return Ok(SteadyOutcome {
-                        converged: true,
-                        samples,
-                    });
+            // Steady when the mean flow rate of the last window differs from that of the window
+            // before by less than the tolerance: averaging ignores sample noise, and comparing
+            // whole windows does not stop at a turning point the way an end-to-end difference
+            // of two samples can.
+            let (n, w) = (samples.len(), ctl.samples_per_window);
+            if n > 2 * w {
+                let mean = |s: &[Sample]| s.iter().map(|x| x.darcy_velocity).sum::<Real>() / s.len() as Real;
+                let now = mean(&samples[n - w..]);
+                let before = mean(&samples[n - 2 * w..n - w]);
+                if now != 0.0 && ((now - before) / now).abs() < ctl.tolerance {
+                    return Ok(SteadyOutcome { converged: true, samples });
                 }
             }
             if self.steps >= ctl.max_steps {
