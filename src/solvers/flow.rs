@@ -460,11 +460,16 @@ impl<const D: usize> FlowSolver<D> {
             // of two samples can.
             let (n, w) = (samples.len(), ctl.samples_per_window);
             if n > 2 * w {
-                let mean = |s: &[Sample]| s.iter().map(|x| x.darcy_velocity).sum::<Real>() / s.len() as Real;
+                let mean = |s: &[Sample]| {
+                    s.iter().map(|x| x.darcy_velocity).sum::<Real>() / s.len() as Real
+                };
                 let now = mean(&samples[n - w..]);
                 let before = mean(&samples[n - 2 * w..n - w]);
                 if now != 0.0 && ((now - before) / now).abs() < ctl.tolerance {
-                    return Ok(SteadyOutcome { converged: true, samples });
+                    return Ok(SteadyOutcome {
+                        converged: true,
+                        samples,
+                    });
                 }
             }
             if self.steps >= ctl.max_steps {
