@@ -24,8 +24,12 @@ fn s(p: &Path) -> &str {
 }
 
 fn porekit(args: &[&str]) -> Output {
+    // The tests run in parallel threads of one process. An HDF5 file this process writes
+    // (hdf5_dataset) can be inherited, with its flock lock, by a porekit child forked by another
+    // test at that moment; the child that then reads the file would see it locked (EAGAIN).
     Command::new(BIN)
         .args(args)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
         .output()
         .expect("cannot start porekit")
 }

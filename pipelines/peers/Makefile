@@ -2,6 +2,7 @@
 #   make            == make compare: install LAMMPS if missing, build porekit, run both codes
 #                      interleaved (REPS repetitions of each configuration), print the table
 #   make lammps     LAMMPS runs only        make porekit   porekit runs only
+#   make long       long accuracy runs (both codes, concurrently)
 #   make table      reprint the table from out/results.json
 # Outputs (logs, flow.json, results*.json) go to out/ (git-ignored).
 PY         ?= python3
@@ -10,7 +11,7 @@ REPS       ?= 3
 ROOT       := $(abspath ../..)
 export LMP_PREFIX
 
-.PHONY: compare lammps porekit lammps-install porekit-build table clean
+.PHONY: compare lammps porekit long lammps-install porekit-build table clean
 
 compare: lammps-install porekit-build
 	$(PY) run.py compare --reps $(REPS)
@@ -20,6 +21,10 @@ lammps: lammps-install
 
 porekit: porekit-build
 	$(PY) run.py porekit --reps $(REPS)
+
+# long accuracy runs (2D 60000 steps, 3D 15000 steps, both codes, 4 jobs at once; ~15-20 min)
+long: lammps-install porekit-build
+	$(PY) run.py long
 
 lammps-install: $(LMP_PREFIX)/bin/lmp
 

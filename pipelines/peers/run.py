@@ -274,12 +274,13 @@ def main():
     ap.add_argument("what", choices=["compare", "lammps", "porekit", "table", "long"])
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--no-steady", action="store_true", help="skip the long accuracy runs")
+    ap.add_argument("--results", help="results file name under out/ (default results.json / results-<what>.json)")
     ap.add_argument("--quick", action="store_true", help="smoke test: tiny step counts (numbers meaningless)")
     a = ap.parse_args()
     if a.quick:
         for c in CASES.values():
             c["steps"], c["steady"] = 100, 200
-    resfile = os.path.join(WORK, "results.json" if a.what in ("compare", "table") else f"results-{a.what}.json")
+    resfile = os.path.join(WORK, a.results or ("results.json" if a.what in ("compare", "table") else f"results-{a.what}.json"))
     if a.what == "table":
         print_table(json.load(open(resfile)))
         long_file = os.path.join(WORK, "results-long.json")
