@@ -11,6 +11,7 @@
 //! Every error names the file and the offending field or value ([`IoError`]).
 
 pub mod image;
+pub mod plot;
 pub mod scene_file;
 pub mod vtk;
 

@@ -5,6 +5,7 @@
 pub mod density;
 pub mod eos;
 pub mod momentum;
+pub mod pairforce;
 pub mod wall;
 
 use crate::kernel::{Kernel, KernelKind};

@@ -1,14 +1,21 @@
-//! Pressure gradient and Morris viscous term in the number-density form (N2, N5):
+//! Pressure gradient, Morris viscous term and pair forces in the number-density form (N2, N5,
+//! T2):
 //!
-//! `m dv_i/dt = -sum_j (p_i/n_i^2 + p_j/n_j^2) grad_i W_ij
-//!              + sum_j 2 mu (x_ij . grad_i W_ij) / (n_i n_j (r_ij^2 + eta^2)) v_ij + m g`,
-//! `eta^2 = 0.01 h^2`, divided by the operator's lattice consistency factor
-//! (`physics::lattice_laplacian_factor`) so it is exact on the lattice. Wall neighbours carry their extrapolated pressure, number density
-//! and velocity. The factor 2 mu (= mu_i + mu_j) is pinned by the slit test.
+//! `m_i dv_i/dt = -sum_j (p_i/n_i^2 + p_j/n_j^2) grad_i W_ij
+//!                + sum_j 2 mu_ij (x_ij . grad_i W_ij) / (n_i n_j (r_ij^2 + eta^2)) v_ij
+//!                + sum_j F_ij + m_i g`,
+//! `eta^2 = 0.01 h^2`, the viscous term divided by the operator's lattice consistency factor
+//! (`physics::lattice_laplacian_factor`) so it is exact on the lattice. Wall neighbours carry
+//! their extrapolated pressure, number density and velocity. The factor 2 mu is pinned by the
+//! slit test; between phases `mu_ij` is the harmonic mean, which keeps the shear stress
+//! continuous across a flat interface. `F_ij` is the pairwise force
+//! (`physics::pairforce`), present only in two-phase runs: [`Materials::PAIR_FORCES`] is a
+//! constant, so single-phase runs compile to a loop without it.
 
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::NeighborList;
+use crate::physics::pairforce::{PairProfile, Strengths};
 use rayon::prelude::*;
 
 /// Per-particle fields the momentum equation reads, over all particles (fluid then wall).
@@ -20,42 +27,142 @@ pub struct Fields<'a, const D: usize> {
     pub number_density: &'a [Real],
 }
 
+/// What the particles are made of: mass and viscosity of each fluid particle and, in
+/// two-phase runs, the pair forces between materials.
+pub trait Materials: Sync {
+    /// Whether the pair-force term exists.
+    const PAIR_FORCES: bool;
+    /// Mass of fluid particle `i` (kg; kg/m in 2D).
+    fn mass(&self, i: usize) -> Real;
+    /// Dynamic viscosity of fluid particle `i` (Pa s).
+    fn viscosity(&self, i: usize) -> Real;
+    /// Pair force on `i` from `j` divided by `x_i - x_j`, for `r2 = |x_i - x_j|^2` (any
+    /// particle `j`: fluid or wall).
+    fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real;
+    /// Reach of the pair force (0 without one).
+    fn pair_cutoff(&self) -> Real;
+}
+
+/// One fluid.
+pub struct SinglePhase {
+    pub mass: Real,
+    pub viscosity: Real,
+}
+
+impl Materials for SinglePhase {
+    const PAIR_FORCES: bool = false;
+    #[inline(always)]
+    fn mass(&self, _: usize) -> Real {
+        self.mass
+    }
+    #[inline(always)]
+    fn viscosity(&self, _: usize) -> Real {
+        self.viscosity
+    }
+    #[inline(always)]
+    fn pair_factor(&self, _: usize, _: usize, _: Real) -> Real {
+        0.0
+    }
+    #[inline(always)]
+    fn pair_cutoff(&self) -> Real {
+        0.0
+    }
+}
+
+/// Two immiscible fluids (phase 0 and 1 per fluid particle) and a solid (material 2).
+pub struct TwoPhase<'a> {
+    /// Phase of each fluid particle.
+    pub phase: &'a [u8],
+    pub mass: [Real; 2],
+    pub viscosity: [Real; 2],
+    pub strengths: Strengths,
+    pub profile: PairProfile,
+}
+
+impl TwoPhase<'_> {
+    #[inline(always)]
+    fn material(&self, j: usize) -> usize {
+        self.phase.get(j).map_or(2, |&p| p as usize)
+    }
+}
+
+impl Materials for TwoPhase<'_> {
+    const PAIR_FORCES: bool = true;
+    #[inline(always)]
+    fn mass(&self, i: usize) -> Real {
+        self.mass[self.phase[i] as usize]
+    }
+    #[inline(always)]
+    fn viscosity(&self, i: usize) -> Real {
+        self.viscosity[self.phase[i] as usize]
+    }
+    #[inline(always)]
+    fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real {
+        let s = self.strengths.s[self.material(i)][self.material(j)];
+        if s == 0.0 {
+            0.0
+        } else {
+            s * self.profile.factor(r2)
+        }
+    }
+    #[inline(always)]
+    fn pair_cutoff(&self) -> Real {
+        self.profile.cutoff
+    }
+}
+
 /// Acceleration of each fluid particle `0..accel.len()` (m/s^2).
-pub fn accelerations<const D: usize>(
+pub fn accelerations<const D: usize, M: Materials>(
     accel: &mut [Vector<D>],
     f: &Fields<'_, D>,
+    materials: &M,
     neighbors: &NeighborList,
     kernel: &Kernel,
     domain: &Domain<D>,
-    mass: Real,
-    viscosity: Real,
     laplacian_factor: Real,
     body_acceleration: &Vector<D>,
 ) {
-    let r2max = kernel.support * kernel.support;
+    let support2 = kernel.support * kernel.support;
+    // The pair force may reach beyond the kernel (its cutoff is set by how finely the
+    // particles sample its repulsive core, not by the kernel).
+    let reach2 = support2.max(materials.pair_cutoff().powi(2));
     let eta2 = 0.01 * kernel.h * kernel.h;
-    let inv_m = 1.0 / mass;
-    let two_mu = 2.0 * viscosity / laplacian_factor;
+    let n_fluid = accel.len();
     accel.par_iter_mut().enumerate().for_each(|(i, a)| {
         let xi = f.positions[i];
         let vi = f.velocity[i];
         let ni = f.number_density[i];
         let pi_n2 = f.pressure[i] / (ni * ni);
+        let mu_i = materials.viscosity(i);
         let mut sum = Vector::<D>::zeros();
         for &j in neighbors.of(i) {
             let j = j as usize;
             let d = domain.min_image(xi - f.positions[j]);
             let r2 = d.norm_squared();
-            if r2 >= r2max || r2 == 0.0 {
+            if r2 >= reach2 || r2 == 0.0 {
                 continue;
+            }
+            let mut radial = 0.0;
+            if M::PAIR_FORCES {
+                radial += materials.pair_factor(i, j, r2);
+                if r2 >= support2 {
+                    sum += radial * d;
+                    continue;
+                }
             }
             let r = r2.sqrt();
             let dw = kernel.dw_dr(r);
             let nj = f.number_density[j];
-            let pressure = -(pi_n2 + f.pressure[j] / (nj * nj)) * dw / r;
-            let visc = two_mu * r * dw / (ni * nj * (r2 + eta2));
-            sum += pressure * d + visc * (vi - f.velocity[j]);
+            let mu_ij = if M::PAIR_FORCES && j < n_fluid {
+                let mu_j = materials.viscosity(j);
+                2.0 * mu_i * mu_j / (mu_i + mu_j)
+            } else {
+                mu_i
+            };
+            radial -= (pi_n2 + f.pressure[j] / (nj * nj)) * dw / r;
+            let visc = 2.0 * mu_ij / laplacian_factor * r * dw / (ni * nj * (r2 + eta2));
+            sum += radial * d + visc * (vi - f.velocity[j]);
         }
-        *a = sum * inv_m + body_acceleration;
+        *a = sum / materials.mass(i) + body_acceleration;
     });
 }

@@ -22,6 +22,7 @@ pub struct WallState<'a, const D: usize> {
 #[allow(clippy::too_many_arguments)]
 pub fn extrapolate<const D: usize>(
     out: WallState<'_, D>,
+    fluid_mass: impl Fn(usize) -> Real + Sync,
     positions: &[Vector<D>],
     n_fluid: usize,
     fluid_velocity: &[Vector<D>],
@@ -51,7 +52,7 @@ pub fn extrapolate<const D: usize>(
                     let wf = kernel.w(r2.sqrt());
                     sw += wf;
                     sp += fluid_pressure[f] * wf;
-                    srx += (eos.mass * fluid_number_density[f] * wf) * d;
+                    srx += (fluid_mass(f) * fluid_number_density[f] * wf) * d;
                     sv += wf * fluid_velocity[f];
                 }
             }

@@ -4,14 +4,19 @@
 //! number density, EOS pressure, wall extrapolation and accelerations at the new positions,
 //! `v += dt/2 a`. Wall particles are frozen; the only work on them is the extrapolation.
 //! Neighbour lists (radius = support + skin) are rebuilt only after the fastest particle
-//! could have moved half the skin. No surface-tension or two-phase work happens here.
+//! could have moved half the skin.
+//!
+//! Two-phase runs (`FlowParams::interface`) use the same step with a phase per fluid particle,
+//! per-phase mass and viscosity and the pairwise force (`physics::pairforce`); single-phase
+//! runs compile to a momentum loop without any of it.
 
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::{CellList, NeighborError, NeighborList};
 use crate::physics::density::{continuity_rate, number_density, shifting};
 use crate::physics::eos::LinearEos;
-use crate::physics::momentum::{accelerations, Fields};
+use crate::physics::momentum::{accelerations, Fields, SinglePhase, TwoPhase};
+use crate::physics::pairforce::{lattice_lambda, lattice_virial, PairProfile, Strengths};
 use crate::physics::wall::{extrapolate, WallState};
 use crate::physics::{lattice_laplacian_factor, lattice_number_density};
 use crate::scene::Scene;
@@ -37,7 +42,32 @@ pub struct FlowParams<const D: usize> {
     pub density_method: DensityMethod,
     /// Particle-shifting coefficient beta (0 disables shifting).
     pub shifting: Real,
+    /// The second fluid and the interface (two-phase runs); `density` and `viscosity` above
+    /// are then phase 0's.
+    pub interface: Option<Interface>,
 }
+
+/// The second fluid (phase 1) and the interface between the two.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interface {
+    /// Density of phase 1 (kg/m^3).
+    pub density: Real,
+    /// Dynamic viscosity of phase 1 (Pa s).
+    pub viscosity: Real,
+    /// Interfacial tension (N/m).
+    pub sigma: Real,
+    /// Static contact angle on the solid, measured through phase 0 (deg).
+    pub contact_angle_deg: Real,
+    /// Reach of the pair force in particle spacings ([`DEFAULT_PAIR_CUTOFF`]).
+    pub pair_cutoff: Real,
+}
+
+/// Default pair-force cutoff in spacings. The force's repulsive core has width
+/// `e0 = r_c / 7`; sampled by a lattice of spacing `dx` it varies along a sliding row by about
+/// `8 exp(-2 pi^2 (e0/dx)^2)` of its strength, which pins rows to each other (a yield stress)
+/// when `e0` is much below `dx`. At `r_c = 5 dx` that ripple is 4e-4 (at the kernel support,
+/// 2.6 dx, it is 0.5: films did not flow at all).
+pub const DEFAULT_PAIR_CUTOFF: Real = 5.0;
 
 /// Number density by kernel summation (the seeds' form) or by the continuity equation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -82,6 +112,12 @@ pub struct FlowSolver<const D: usize> {
     pub spacing: Real,
     pub eos: LinearEos,
     laplacian_factor: Real,
+    /// Phase (0 or 1) of each fluid particle; empty in single-phase runs.
+    pub phase: Vec<u8>,
+    /// Mass of a phase-0 and a phase-1 particle (kg).
+    pub phase_mass: [Real; 2],
+    /// Pair strengths and profile (two-phase runs).
+    pair: Option<(Strengths, PairProfile)>,
     /// Fluid then wall positions (m).
     pub positions: Vec<Vector<D>>,
     pub n_fluid: usize,
@@ -104,14 +140,45 @@ pub struct FlowSolver<const D: usize> {
 }
 
 impl<const D: usize> FlowSolver<D> {
+    /// A single-phase run (`params.interface` must be `None`).
     pub fn new(scene: &Scene<D>, params: FlowParams<D>) -> Result<Self, Instability> {
+        assert!(params.interface.is_none(), "two-phase runs need phases");
+        Self::with_phases(scene, params, Vec::new())
+    }
+
+    /// A run with `phase[i]` (0 or 1) for each fluid particle; two-phase when
+    /// `params.interface` is set. Both phases share one bulk modulus `rho_0 c_0^2`, so one
+    /// equation of state `p(n)` holds for both and the lighter phase has the faster sound.
+    pub fn with_phases(
+        scene: &Scene<D>,
+        params: FlowParams<D>,
+        phase: Vec<u8>,
+    ) -> Result<Self, Instability> {
         let kernel = Kernel::new(scene.kernel, scene.smoothing_length, D);
         let n0 = lattice_number_density(scene.kernel, scene.smoothing_length, scene.spacing, D);
+        let mass0 = params.density / n0;
+        // In two-phase runs the EOS background also carries the cohesive pair virial of the
+        // bulk, so `background_pressure` stays the total pressure of fluid at rest and the EOS
+        // pressure never goes negative (tensile instability).
+        let mut background = params.background_pressure;
+        let (phase_mass, pair) = match &params.interface {
+            None => ([mass0; 2], None),
+            Some(ifc) => {
+                assert_eq!(phase.len(), scene.particles.n_fluid, "one phase per fluid particle");
+                let profile = PairProfile::new(ifc.pair_cutoff * scene.spacing, D);
+                let n_eq = scene.spacing.powi(-(D as i32));
+                let lambda = lattice_lambda(&profile, scene.spacing, D);
+                let strengths = Strengths::new(ifc.sigma, ifc.contact_angle_deg, n_eq, lambda);
+                let virial = strengths.s[0][0] * lattice_virial(&profile, scene.spacing, D);
+                background -= virial;
+                ([mass0, ifc.density / n0], Some((strengths, profile)))
+            }
+        };
         let eos = LinearEos {
             sound_speed: params.sound_speed,
             mass: params.density / n0,
             rest_number_density: n0,
-            background: params.background_pressure,
+            background,
         };
         let p = &scene.particles;
         let n = p.len();
@@ -126,11 +193,14 @@ impl<const D: usize> FlowSolver<D> {
                 scene.spacing,
                 D,
             ),
+            phase,
+            phase_mass,
+            pair,
             positions: p.positions.iter().map(|x| scene.domain.wrap(*x)).collect(),
             n_fluid: p.n_fluid,
             velocity: vec![Vector::<D>::zeros(); n],
             number_density: vec![n0; n],
-            pressure: vec![params.background_pressure; n],
+            pressure: vec![background; n],
             accel: vec![Vector::<D>::zeros(); p.n_fluid],
             shift: if params.shifting > 0.0 {
                 vec![Vector::<D>::zeros(); p.n_fluid]
@@ -159,7 +229,8 @@ impl<const D: usize> FlowSolver<D> {
     }
 
     fn rebuild_neighbors(&mut self) -> Result<(), NeighborError> {
-        let radius = self.kernel.support + self.params.skin;
+        let reach = self.pair.map_or(0.0, |(_, p)| p.cutoff);
+        let radius = self.kernel.support.max(reach) + self.params.skin;
         let all = CellList::new(&self.positions, &self.domain, radius)?;
         self.fluid_neighbors = NeighborList::from_cells(&all, &self.positions, 0..self.n_fluid);
         let fluid = &self.positions[..self.n_fluid];
@@ -211,12 +282,16 @@ impl<const D: usize> FlowSolver<D> {
         let (fv, wv) = self.velocity.split_at_mut(nf);
         let (fp, wp) = self.pressure.split_at_mut(nf);
         let (fnd, wnd) = self.number_density.split_at_mut(nf);
+        let phase = &self.phase;
+        let phase_mass = self.phase_mass;
+        let fluid_mass = |f: usize| phase.get(f).map_or(phase_mass[0], |&p| phase_mass[p as usize]);
         extrapolate(
             WallState {
                 pressure: wp,
                 number_density: wnd,
                 velocity: wv,
             },
+            fluid_mass,
             &self.positions,
             nf,
             fv,
@@ -234,17 +309,27 @@ impl<const D: usize> FlowSolver<D> {
             pressure: &self.pressure,
             number_density: &self.number_density,
         };
-        accelerations(
-            &mut self.accel,
-            &fields,
-            &self.fluid_neighbors,
-            &self.kernel,
-            &self.domain,
-            eos.mass,
-            self.params.viscosity,
-            self.laplacian_factor,
-            &self.params.body_acceleration,
-        );
+        let (neighbors, kernel, domain) = (&self.fluid_neighbors, &self.kernel, &self.domain);
+        let (lf, g) = (self.laplacian_factor, &self.params.body_acceleration);
+        match (&self.pair, &self.params.interface) {
+            (Some((strengths, profile)), Some(ifc)) => {
+                let materials = TwoPhase {
+                    phase: &self.phase,
+                    mass: self.phase_mass,
+                    viscosity: [self.params.viscosity, ifc.viscosity],
+                    strengths: *strengths,
+                    profile: *profile,
+                };
+                accelerations(&mut self.accel, &fields, &materials, neighbors, kernel, domain, lf, g);
+            }
+            _ => {
+                let materials = SinglePhase {
+                    mass: eos.mass,
+                    viscosity: self.params.viscosity,
+                };
+                accelerations(&mut self.accel, &fields, &materials, neighbors, kernel, domain, lf, g);
+            }
+        }
     }
 
     /// Largest fluid speed (m/s).
@@ -256,19 +341,65 @@ impl<const D: usize> FlowSolver<D> {
             .sqrt()
     }
 
-    /// Stable time step: acoustic CFL, viscous and body-force limits (N2).
+    /// Stable time step: acoustic CFL, viscous and body-force limits (N2), and in two-phase
+    /// runs the capillary-wave limit `0.25 sqrt(rho h^3 / (2 pi sigma))` (Brackbill et al.),
+    /// each for the most restrictive phase.
     pub fn stable_dt(&self) -> Real {
         let h = self.kernel.h;
-        let nu = self.params.kinematic_viscosity();
+        let (mut nu, mut c, mut rho_min) = (
+            self.params.kinematic_viscosity(),
+            self.eos.sound_speed,
+            self.params.density,
+        );
+        if let Some(ifc) = &self.params.interface {
+            nu = nu.max(ifc.viscosity / ifc.density);
+            c = c.max(self.sound_speed_of(ifc.density));
+            rho_min = rho_min.min(ifc.density);
+        }
         let g = self.params.body_acceleration.norm();
         // The viscous limit uses the effective (lattice-corrected) viscosity.
         let nu_eff = nu / self.laplacian_factor;
-        let mut dt =
-            (0.25 * h / (self.eos.sound_speed + self.max_speed())).min(0.125 * h * h / nu_eff);
+        let mut dt = (0.25 * h / (c + self.max_speed())).min(0.125 * h * h / nu_eff);
         if g > 0.0 {
             dt = dt.min(0.25 * (h / g).sqrt());
         }
+        if let Some(ifc) = &self.params.interface {
+            if ifc.sigma > 0.0 {
+                let tau = rho_min * h * h * h / (2.0 * std::f64::consts::PI * ifc.sigma);
+                dt = dt.min(0.25 * tau.sqrt());
+            }
+        }
         dt
+    }
+
+    /// Sound speed of a phase of density `rho` under the shared bulk modulus (m/s).
+    pub fn sound_speed_of(&self, rho: Real) -> Real {
+        self.eos.sound_speed * (self.params.density / rho).sqrt()
+    }
+
+    /// Mass of fluid particle `i` (kg).
+    #[inline]
+    pub fn mass_of(&self, i: usize) -> Real {
+        self.phase
+            .get(i)
+            .map_or(self.phase_mass[0], |&p| self.phase_mass[p as usize])
+    }
+
+    /// Superficial velocity of one phase over the whole domain (m/s): like
+    /// [`Self::darcy_velocity`], restricted to the particles of `phase`.
+    pub fn phase_darcy_velocity(&self, phase: u8) -> Vector<D> {
+        let sum: Vector<D> = self.velocity[..self.n_fluid]
+            .iter()
+            .zip(&self.phase)
+            .filter(|(_, &p)| p == phase)
+            .map(|(v, _)| *v)
+            .sum();
+        sum * self.spacing.powi(D as i32) / self.domain.volume()
+    }
+
+    /// Pair strengths of a two-phase run.
+    pub fn pair_strengths(&self) -> Option<Strengths> {
+        self.pair.map(|(s, _)| s)
     }
 
     /// Advance one step of length `dt`.
@@ -337,11 +468,11 @@ impl<const D: usize> FlowSolver<D> {
 
     /// Kinetic energy of the fluid (J; J/m in 2D).
     pub fn kinetic_energy(&self) -> Real {
-        0.5 * self.eos.mass
-            * self.velocity[..self.n_fluid]
-                .iter()
-                .map(|v| v.norm_squared())
-                .sum::<Real>()
+        0.5 * self.velocity[..self.n_fluid]
+            .iter()
+            .enumerate()
+            .map(|(i, v)| self.mass_of(i) * v.norm_squared())
+            .sum::<Real>()
     }
 
     /// Max relative number-density error |n/n0 - 1| over the fluid.
@@ -591,6 +722,7 @@ pub fn plan_run<const D: usize>(
         density_error_limit: 0.1,
         density_method: spec.density_method,
         shifting: spec.shifting,
+        interface: None,
     };
     let ctl = SteadyControl {
         tolerance: spec.tolerance,

@@ -66,3 +66,27 @@ pub fn slit_scene_3d(b: Real, dx: Real, length: Real) -> Scene<3> {
     .unwrap()
     .0
 }
+
+/// A periodic box of fluid only (no solid), edge `length` along every axis.
+pub fn fluid_box<const D: usize>(length: Real, dx: Real, ratio: Real) -> Scene<D> {
+    let domain = Domain::new(
+        Vector::<D>::zeros(),
+        Vector::<D>::repeat(length),
+        [true; D],
+    );
+    let params = MeshParams {
+        domain,
+        spacing: dx,
+        kernel: Kernel::new(KernelKind::WendlandC2, ratio * dx, D),
+        flow_axis: 0,
+        relax: RelaxParams::default(),
+    };
+    let everywhere = Slit {
+        axis: 0,
+        lo: -1e6 * length,
+        hi: 1e6 * length,
+    };
+    build_scene(&everywhere, &params, 1.0, None, 0, "box".into())
+        .unwrap()
+        .0
+}

@@ -1,0 +1,235 @@
+//! Pairwise-force surface tension and wetting (Tartakovsky & Panchenko 2016, seed 002
+//! eq. 11-12; VALIDATION T2): between particles `i` and `j` of materials `a` and `b`
+//!
+//! `F_ij = s_ab [A psi(r, e0) - psi(r, e)] (x_i - x_j)`, `psi(r, e) = exp(-r^2 / (2 e^2))`,
+//!
+//! with `e = r_c / 3.5`, `e0 = e / 2`, `A = (e/e0)^(d+1)` (so the force integrates to zero):
+//! repulsive at short range, attractive at long range, cut at `r_c`.
+//!
+//! Calibration: the interfacial tension is `sigma = lambda s n^2`. The paper's `lambda` is
+//! unverified (VALIDATION T2), so `lambda` is measured here as data, independently of the
+//! droplet tests that check it: the cleave energy of the same lattice the scenes start from
+//! (half the work to separate two half-lattices), [`lattice_lambda`]. Strengths against the
+//! solid follow from Young's law in the same mean field ([`Strengths::new`]).
+
+use crate::math::Real;
+
+/// The force profile for one cutoff.
+#[derive(Clone, Copy, Debug)]
+pub struct PairProfile {
+    /// Interaction cutoff r_c (m).
+    pub cutoff: Real,
+    /// Long-range width e = r_c / 3.5 (m).
+    pub e: Real,
+    /// Short-range width e0 = e / 2 (m).
+    pub e0: Real,
+    /// Amplitude of the repulsive part.
+    pub amplitude: Real,
+    inv_2e2: Real,
+    inv_2e02: Real,
+}
+
+impl PairProfile {
+    pub fn new(cutoff: Real, dim: usize) -> Self {
+        let e = cutoff / 3.5;
+        let e0 = 0.5 * e;
+        Self {
+            cutoff,
+            e,
+            e0,
+            amplitude: 2.0_f64.powi(dim as i32 + 1),
+            inv_2e2: 1.0 / (2.0 * e * e),
+            inv_2e02: 1.0 / (2.0 * e0 * e0),
+        }
+    }
+
+    /// `A psi(r, e0) - psi(r, e)` for `r^2 < r_c^2`, else 0: the force per unit strength and
+    /// unit separation vector (positive: repulsive).
+    #[inline(always)]
+    pub fn factor(&self, r2: Real) -> Real {
+        if r2 >= self.cutoff * self.cutoff {
+            return 0.0;
+        }
+        self.amplitude * (-r2 * self.inv_2e02).exp() - (-r2 * self.inv_2e2).exp()
+    }
+
+    /// Pair potential per unit strength, shifted to zero at the cutoff (`F = -dphi/dr`).
+    pub fn potential(&self, r: Real) -> Real {
+        let phi = |r: Real| {
+            self.amplitude * self.e0 * self.e0 * (-r * r * self.inv_2e02).exp()
+                - self.e * self.e * (-r * r * self.inv_2e2).exp()
+        };
+        if r >= self.cutoff {
+            0.0
+        } else {
+            phi(r) - phi(self.cutoff)
+        }
+    }
+}
+
+/// `lambda` in `sigma = lambda s n^2` for a free surface of a square/cubic lattice of spacing
+/// `dx` (`n = 1/dx^D`) with this profile: the cleave energy per unit area, sites half a
+/// spacing off the cleave plane. A pair at vertical offset `m dx` is cut by `m` planes per
+/// column, so `sigma = -(1 / (2 dx^(D-1))) sum_{offsets, m > 0} m phi(r)`.
+pub fn lattice_lambda(profile: &PairProfile, dx: Real, dim: usize) -> Real {
+    let reach = (profile.cutoff / dx).ceil() as i64;
+    let mut energy = 0.0;
+    for m in 1..=reach {
+        for i in -reach..=reach {
+            let zs = if dim == 3 { -reach..=reach } else { 0..=0 };
+            for k in zs {
+                let r = dx * ((m * m + i * i + k * k) as Real).sqrt();
+                energy += m as Real * profile.potential(r);
+            }
+        }
+    }
+    let sigma_per_s = -energy / (2.0 * dx.powi(dim as i32 - 1));
+    // sigma = lambda s n^2 with n = dx^-D.
+    sigma_per_s * dx.powi(2 * dim as i32)
+}
+
+/// Bulk virial pressure of the pair forces per unit strength on the same lattice (Pa per unit
+/// `s`): `P = (n / (2 D)) sum_j r_ij . F_ij`, `n = dx^-D`. Negative (cohesive); converges to
+/// [`bulk_virial_pressure`] as `dx / e -> 0`.
+pub fn lattice_virial(profile: &PairProfile, dx: Real, dim: usize) -> Real {
+    let reach = (profile.cutoff / dx).ceil() as i64;
+    let mut sum = 0.0;
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            let zs = if dim == 3 { -reach..=reach } else { 0..=0 };
+            for k in zs {
+                let r2 = dx * dx * (i * i + j * j + k * k) as Real;
+                if r2 > 0.0 {
+                    sum += profile.factor(r2) * r2;
+                }
+            }
+        }
+    }
+    sum / (2.0 * dim as Real * dx.powi(dim as i32))
+}
+
+/// Pair strengths between the two fluid phases (0, 1) and the solid (2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Strengths {
+    pub s: [[Real; 3]; 3],
+}
+
+impl Strengths {
+    /// Strengths for interfacial tension `sigma` and contact angle `theta` (measured through
+    /// phase 0) at equilibrium number density `n` (solid at the same density), `lambda` from
+    /// [`lattice_lambda`].
+    ///
+    /// Both fluids are equally cohesive (`s_00 = s_11 = s`) and do not attract each other
+    /// (`s_01 = 0`), so `sigma = 2 lambda s n^2`. Young's law in the mean field (VALIDATION T2)
+    /// fixes `s_0s - s_1s = s cos(theta)`; choosing `s_0s + s_1s = 2 s` makes the wall at 90 deg
+    /// look to either fluid like more of itself, so it adds no force on particles near a wall.
+    pub fn new(sigma: Real, theta_deg: Real, n: Real, lambda: Real) -> Self {
+        let s = sigma / (2.0 * lambda * n * n);
+        let c = theta_deg.to_radians().cos();
+        let (s0s, s1s) = (s * (1.0 + 0.5 * c), s * (1.0 - 0.5 * c));
+        Self {
+            s: [[s, 0.0, s0s], [0.0, s, s1s], [s0s, s1s, 0.0]],
+        }
+    }
+
+    /// Interfacial tension these strengths give in the mean field.
+    pub fn sigma(&self, n: Real, lambda: Real) -> Real {
+        lambda * n * n * (self.s[0][0] + self.s[1][1] - 2.0 * self.s[0][1])
+    }
+
+    /// Contact angle (deg, through phase 0) these strengths give in the mean field.
+    pub fn contact_angle_deg(&self) -> Real {
+        let s = &self.s;
+        let c = (s[1][1] - s[0][0] + 2.0 * (s[0][2] - s[1][2]))
+            / (s[0][0] + s[1][1] - 2.0 * s[0][1]);
+        c.clamp(-1.0, 1.0).acos().to_degrees()
+    }
+}
+
+/// Mean-field bulk virial pressure of the pair forces (Pa; VALIDATION T2, force to infinity):
+/// `P = (n^2 / (2 D)) integral r f(r) d^D r`, negative (cohesive). The EOS background
+/// pressure must exceed its magnitude or the bulk goes into tension.
+pub fn bulk_virial_pressure(profile: &PairProfile, s: Real, n: Real, dim: usize) -> Real {
+    let e = profile.e;
+    match dim {
+        2 => -(std::f64::consts::PI / 2.0) * n * n * s * e.powi(4),
+        _ => -(2.0_f64.sqrt() * std::f64::consts::PI.powf(1.5) / 2.0) * n * n * s * e.powi(5),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn force_integrates_to_zero_and_changes_sign() {
+        for dim in [2usize, 3] {
+            let p = PairProfile::new(3.5, dim);
+            // integral of F(r) r^(D-1) dr with F = factor * r, to infinity (cut far out).
+            let wide = PairProfile {
+                cutoff: 50.0,
+                ..p
+            };
+            let (mut sum, dr) = (0.0, 1e-4);
+            let mut r = 0.5 * dr;
+            while r < 20.0 {
+                sum += wide.factor(r * r) * r * r.powi(dim as i32 - 1) * dr;
+                r += dr;
+            }
+            assert!(sum.abs() < 1e-6, "dim {dim}: {sum}");
+            assert!(p.factor(0.01) > 0.0 && p.factor(1.5 * 1.5) < 0.0);
+            assert_eq!(p.factor(3.5 * 3.5), 0.0);
+        }
+    }
+
+    #[test]
+    fn potential_is_the_force_antiderivative() {
+        let p = PairProfile::new(2.6, 2);
+        for r in [0.2, 0.7, 1.3, 2.2] {
+            let h = 1e-6;
+            let f = -(p.potential(r + h) - p.potential(r - h)) / (2.0 * h);
+            assert!((f - p.factor(r * r) * r).abs() < 1e-7, "{r}: {f}");
+        }
+    }
+
+    /// VALIDATION T2: the lattice cleave sum converges to the "force cut at r_c" column,
+    /// sigma / (n^2 s e^(D+3)) = 0.90170, 0.90057, 0.90050 (2D) and 2.1824, 2.1787, 2.1784
+    /// (3D) at dx/e = 0.5, 0.25, 0.125.
+    #[test]
+    fn lattice_lambda_matches_the_table() {
+        let cases = [
+            (2, 0.5, 0.90170),
+            (2, 0.25, 0.90057),
+            (2, 0.125, 0.90050),
+            (3, 0.5, 2.1824),
+            (3, 0.25, 2.1787),
+        ];
+        for (dim, dx_over_e, want) in cases {
+            let p = PairProfile::new(3.5, dim); // e = 1
+            let got = lattice_lambda(&p, dx_over_e, dim) / p.e.powi(dim as i32 + 3);
+            assert!((got - want).abs() < 2e-4, "dim {dim} dx/e {dx_over_e}: {got}");
+        }
+    }
+
+    #[test]
+    fn lattice_virial_converges_to_the_mean_field() {
+        for dim in [2usize, 3] {
+            let p = PairProfile::new(3.5, dim);
+            let dx: Real = 0.1;
+            let n = dx.powi(-(dim as i32));
+            let want = bulk_virial_pressure(&p, 1.0, n, dim);
+            let got = lattice_virial(&p, dx, dim);
+            assert!((got / want - 1.0).abs() < 0.01, "dim {dim}: {got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn strengths_reproduce_sigma_and_angle() {
+        let lambda = 0.9 * 0.5_f64.powi(5);
+        for theta in [0.0, 30.0, 90.0, 130.0, 180.0] {
+            let s = Strengths::new(2.5, theta, 4.0, lambda);
+            assert!((s.sigma(4.0, lambda) - 2.5).abs() < 1e-12);
+            assert!((s.contact_angle_deg() - theta).abs() < 1e-6, "{theta}");
+        }
+    }
+}
