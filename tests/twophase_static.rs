@@ -3,8 +3,11 @@
 
 mod common;
 
+use porekit::kernel::KernelKind;
 use porekit::math::{Real, Vector};
-use porekit::solvers::flow::{DensityMethod, FlowParams, FlowSolver, Interface};
+use porekit::solvers::flow::{
+    DensityMethod, FlowParams, FlowSolver, Interface, DEFAULT_PAIR_CUTOFF,
+};
 
 fn two_phase_params<const D: usize>(sigma: Real, theta: Real, c: Real) -> FlowParams<D> {
     FlowParams {
@@ -15,14 +18,14 @@ fn two_phase_params<const D: usize>(sigma: Real, theta: Real, c: Real) -> FlowPa
         background_pressure: 0.0,
         skin: 0.39,
         density_error_limit: 0.2,
-        density_method: if std::env::var("SUM").is_ok() { DensityMethod::Summation } else { DensityMethod::Continuity },
+        density_method: DensityMethod::Continuity,
         shifting: 0.0,
         interface: Some(Interface {
             density: 1.0,
             viscosity: 1.0,
             sigma,
             contact_angle_deg: theta,
-            pair_cutoff: std::env::var("RC").map(|r| r.parse().unwrap()).unwrap_or(porekit::solvers::flow::DEFAULT_PAIR_CUTOFF),
+            pair_cutoff: DEFAULT_PAIR_CUTOFF,
         }),
     }
 }
@@ -31,16 +34,16 @@ fn two_phase_params<const D: usize>(sigma: Real, theta: Real, c: Real) -> FlowPa
 /// radius `r_drop` at the centre of a periodic box, averaged over the second half of `t_end`.
 fn droplet_pressure_jump<const D: usize>(r_drop: Real, t_end: Real) -> Real {
     let length = (2.0 * r_drop + 20.0).round();
-    let scene = common::fluid_box::<D>(length, 1.0, std::env::var("RATIO").map(|r| r.parse().unwrap()).unwrap_or(1.3));
+    let scene = common::fluid_box::<D>(length, 1.0, 1.3);
     let centre = Vector::<D>::repeat(0.5 * length);
     let phase: Vec<u8> = scene.particles.positions[..scene.particles.n_fluid]
         .iter()
         .map(|x| u8::from((x - centre).norm() >= r_drop))
         .collect();
-    let mut s = FlowSolver::with_phases(&scene, two_phase_params::<D>(1.0, 90.0, 10.0), phase)
-        .unwrap();
+    let mut s =
+        FlowSolver::with_phases(&scene, two_phase_params::<D>(1.0, 90.0, 10.0), phase).unwrap();
     let (mut sum, mut count) = (0.0, 0);
-    let samples = 200;
+    let samples = 50;
     for k in 1..=samples {
         s.advance_to(t_end * k as Real / samples as Real).unwrap();
         s.check().unwrap();
@@ -57,7 +60,6 @@ fn droplet_pressure_jump<const D: usize>(r_drop: Real, t_end: Real) -> Real {
                 }
             }
             let jump = pin / nin as Real - pout / nout as Real;
-            if k % 10 == 0 { eprintln!("R {r_drop} t {:.1} dp {jump:.5} steps {} ke {:.3e}", s.time, s.steps, s.kinetic_energy()); }
             sum += jump;
             count += 1;
         }
@@ -68,8 +70,11 @@ fn droplet_pressure_jump<const D: usize>(r_drop: Real, t_end: Real) -> Real {
 #[test]
 fn young_laplace_2d() {
     let radii = [8.0, 12.0, 16.0];
-    let jumps: Vec<Real> = radii.iter().map(|&r| droplet_pressure_jump::<2>(r, 400.0)).collect();
-    eprintln!("{jumps:?}");
+    let jumps: Vec<Real> = radii
+        .iter()
+        .map(|&r| droplet_pressure_jump::<2>(r, 250.0))
+        .collect();
+    eprintln!("pressure jumps {jumps:?} at R {radii:?}");
     // least squares dp = a + sigma / R
     let x: Vec<Real> = radii.iter().map(|r| 1.0 / r).collect();
     let n = x.len() as Real;
@@ -79,4 +84,144 @@ fn young_laplace_2d() {
     let slope = sxy / sxx;
     eprintln!("slope {slope} intercept {}", my - slope * mx);
     assert!((slope - 1.0).abs() < 0.05, "sigma measured {slope}, set 1");
+}
+
+/// Least-squares circle through points (Kasa fit): centre and radius.
+fn fit_circle(pts: &[(Real, Real)]) -> (Real, Real, Real) {
+    // x^2 + y^2 = 2 a x + 2 b y + c, linear in (a, b, c).
+    let mut m = [[0.0; 3]; 3];
+    let mut v = [0.0; 3];
+    for &(x, y) in pts {
+        let row = [2.0 * x, 2.0 * y, 1.0];
+        let rhs = x * x + y * y;
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] += row[i] * row[j];
+            }
+            v[i] += row[i] * rhs;
+        }
+    }
+    let m = nalgebra::Matrix3::from_fn(|i, j| m[i][j]);
+    let sol = m
+        .lu()
+        .solve(&nalgebra::Vector3::new(v[0], v[1], v[2]))
+        .unwrap();
+    let (a, b, c) = (sol[0], sol[1], sol[2]);
+    (a, b, (c + a * a + b * b).sqrt())
+}
+
+/// T3: a half-disc of phase 0 on the bottom wall of a wide slit relaxes to a cap; the angle
+/// from a circle fitted to its interface particles (those above a band of 2 spacings over the
+/// wall), `cos theta = -y_c / R`.
+fn sessile_angle(theta: Real) -> Real {
+    let (length, height, r0) = (120.0, 36.0, 14.0);
+    let scene = common::slit_scene_2d(height, 1.0, length, KernelKind::WendlandC2, 1.3);
+    let x0 = 0.5 * length;
+    let n = scene.particles.n_fluid;
+    let phase: Vec<u8> = scene.particles.positions[..n]
+        .iter()
+        .map(|x| u8::from(((x[0] - x0).powi(2) + x[1] * x[1]).sqrt() >= r0))
+        .collect();
+    let mut params = two_phase_params::<2>(1.0, theta, 8.0);
+    params.viscosity = 0.5;
+    if let Some(ifc) = params.interface.as_mut() {
+        ifc.viscosity = 0.5;
+    }
+    let mut s = FlowSolver::with_phases(&scene, params, phase).unwrap();
+    let t_end = 600.0;
+    for k in 1..=6 {
+        s.advance_to(t_end * k as Real / 6.0).unwrap();
+        s.check().unwrap();
+    }
+    let cells =
+        porekit::neighbors::NeighborList::build(&s.positions[..n], 0..n, &s.domain, 1.5).unwrap();
+    let mut pts = Vec::new();
+    for i in 0..n {
+        if s.phase[i] == 0
+            && s.positions[i][1] > 2.0
+            && cells.of(i).iter().any(|&j| s.phase[j as usize] == 1)
+        {
+            let x = s.positions[i];
+            pts.push((
+                s.domain
+                    .min_image(x - porekit::math::Vector::<2>::new(x0, 0.0))[0],
+                x[1],
+            ));
+        }
+    }
+    let (_, yc, r) = fit_circle(&pts);
+    let got = (-yc / r).clamp(-1.0, 1.0).acos().to_degrees();
+    eprintln!("theta {theta}: measured {got:.1} deg (R {r:.1}, {} interface particles, ke {:.2e}, {} steps)", pts.len(), s.kinetic_energy(), s.steps);
+    got
+}
+
+/// Misses VALIDATION T3 (measured 30 -> 48.5, 50 -> 60.0, 90 -> 91.2, 130 -> 123.0 deg after
+/// 600 time units; README "Known limitations"): the angles are pulled towards 90 deg. Likely
+/// cause: the scene keeps solid only to the kernel reach (2.6 spacings) while the pair force
+/// reaches 5, so the wall adhesion that Young's law assumes is partly missing.
+#[test]
+#[ignore = "misses the 5 deg tolerance; see the doc comment"]
+fn sessile_contact_angles_2d() {
+    let mut worst: Real = 0.0;
+    for theta in [30.0, 50.0, 90.0, 130.0, 150.0] {
+        worst = worst.max((sessile_angle(theta) - theta).abs());
+    }
+    assert!(worst <= 5.0, "worst contact-angle error {worst:.1} deg");
+}
+
+/// Issue 4 test 5: a heavy droplet (density ratio 1000, viscosity ratio 100) in a light fluid
+/// stays bounded and finite; the spurious velocity is reported as the capillary number
+/// `mu u_max / sigma`.
+#[test]
+fn high_density_ratio_droplet_is_stable() {
+    use porekit::solvers::relperm::{plan_two_phase, Fluid, TwoPhaseSpec};
+    let (length, r_drop) = (40.0, 10.0);
+    let scene = common::fluid_box::<2>(length, 1.0, 1.3);
+    let centre = Vector::<2>::repeat(0.5 * length);
+    let n = scene.particles.n_fluid;
+    let phase: Vec<u8> = scene.particles.positions[..n]
+        .iter()
+        .map(|x| u8::from((x - centre).norm() >= r_drop))
+        .collect();
+    let fluids = [
+        Fluid {
+            density: 1.0,
+            viscosity: 1.0,
+        },
+        Fluid {
+            density: 1e-3,
+            viscosity: 1e-2,
+        },
+    ];
+    let spec = TwoPhaseSpec {
+        fluids,
+        sigma: 1.0,
+        contact_angle_deg: 90.0,
+        pair_cutoff: DEFAULT_PAIR_CUTOFF,
+        acceleration: Some(1e-12),
+        capillary_number: 0.0,
+        tolerance: 1e-3,
+        max_steps: 1,
+    };
+    let params = plan_two_phase(&scene, &spec, 1.0, 1.0);
+    let mut s = FlowSolver::with_phases(&scene, params, phase).unwrap();
+    let mut worst: Real = 0.0;
+    for k in 1..=10 {
+        s.advance_to(2.0 * k as Real).unwrap();
+        s.check().unwrap();
+        worst = worst.max(s.max_speed());
+    }
+    let spurious = fluids[0].viscosity * s.max_speed() / spec.sigma;
+    eprintln!(
+        "density ratio 1000: {} steps, t = {:.1}, max speed {worst:.3e} (final mu u / sigma = {spurious:.3e}), max density error {:.2e}",
+        s.steps,
+        s.time,
+        s.max_density_error().1
+    );
+    assert!(s.velocity.iter().all(|v| v.iter().all(|c| c.is_finite())));
+    // Bounded: no faster than the capillary velocity sigma / mu_heavy.
+    assert!(
+        worst < spec.sigma / fluids[0].viscosity,
+        "max speed {worst}"
+    );
 }

@@ -3,9 +3,11 @@
 
 mod flow;
 mod mesh;
+mod relperm;
 
 pub use flow::FlowArgs;
 pub use mesh::{flow_axis_index, MeshArgs};
+pub use relperm::RelpermArgs;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -36,6 +38,9 @@ pub enum Command {
     Mesh(Box<MeshArgs>),
     /// Single-phase flow to steady state -> absolute permeability (flow.json).
     Flow(Box<FlowCommand>),
+    /// Two-phase drainage, imbibition or steady-state flow -> relative permeability,
+    /// residual saturation, recovery factor (relperm.json, relperm.csv, plots).
+    Relperm(Box<RelpermCommand>),
     /// Print a summary of a scene or state file.
     Info {
         file: PathBuf,
@@ -59,6 +64,14 @@ pub struct FlowCommand {
     pub args: FlowArgs,
 }
 
+#[derive(clap::Args, Debug)]
+pub struct RelpermCommand {
+    /// Scene file from `porekit mesh`.
+    pub scene: PathBuf,
+    #[command(flatten)]
+    pub args: RelpermArgs,
+}
+
 /// Parse the command line and run it.
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
@@ -80,6 +93,11 @@ pub fn run() -> anyhow::Result<()> {
             let mut args = cmd.args.clone();
             args.scene = cmd.scene.clone();
             crate::pipeline::flow::run(&args.resolve()?)
+        }
+        Command::Relperm(cmd) => {
+            let mut args = cmd.args.clone();
+            args.scene = cmd.scene.clone();
+            crate::pipeline::relperm::run(&args.resolve()?)
         }
         Command::Info { file, json } => crate::pipeline::info::run(&file, json),
         Command::Export { file, output } => crate::pipeline::info::export(&file, &output),

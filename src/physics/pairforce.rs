@@ -140,8 +140,8 @@ impl Strengths {
     /// Contact angle (deg, through phase 0) these strengths give in the mean field.
     pub fn contact_angle_deg(&self) -> Real {
         let s = &self.s;
-        let c = (s[1][1] - s[0][0] + 2.0 * (s[0][2] - s[1][2]))
-            / (s[0][0] + s[1][1] - 2.0 * s[0][1]);
+        let c =
+            (s[1][1] - s[0][0] + 2.0 * (s[0][2] - s[1][2])) / (s[0][0] + s[1][1] - 2.0 * s[0][1]);
         c.clamp(-1.0, 1.0).acos().to_degrees()
     }
 }
@@ -166,10 +166,7 @@ mod tests {
         for dim in [2usize, 3] {
             let p = PairProfile::new(3.5, dim);
             // integral of F(r) r^(D-1) dr with F = factor * r, to infinity (cut far out).
-            let wide = PairProfile {
-                cutoff: 50.0,
-                ..p
-            };
+            let wide = PairProfile { cutoff: 50.0, ..p };
             let (mut sum, dr) = (0.0, 1e-4);
             let mut r = 0.5 * dr;
             while r < 20.0 {
@@ -207,7 +204,10 @@ mod tests {
         for (dim, dx_over_e, want) in cases {
             let p = PairProfile::new(3.5, dim); // e = 1
             let got = lattice_lambda(&p, dx_over_e, dim) / p.e.powi(dim as i32 + 3);
-            assert!((got - want).abs() < 2e-4, "dim {dim} dx/e {dx_over_e}: {got}");
+            assert!(
+                (got - want).abs() < 2e-4,
+                "dim {dim} dx/e {dx_over_e}: {got}"
+            );
         }
     }
 
@@ -219,7 +219,10 @@ mod tests {
             let n = dx.powi(-(dim as i32));
             let want = bulk_virial_pressure(&p, 1.0, n, dim);
             let got = lattice_virial(&p, dx, dim);
-            assert!((got / want - 1.0).abs() < 0.01, "dim {dim}: {got} vs {want}");
+            assert!(
+                (got / want - 1.0).abs() < 0.01,
+                "dim {dim}: {got} vs {want}"
+            );
         }
     }
 

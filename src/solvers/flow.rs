@@ -164,7 +164,11 @@ impl<const D: usize> FlowSolver<D> {
         let (phase_mass, pair) = match &params.interface {
             None => ([mass0; 2], None),
             Some(ifc) => {
-                assert_eq!(phase.len(), scene.particles.n_fluid, "one phase per fluid particle");
+                assert_eq!(
+                    phase.len(),
+                    scene.particles.n_fluid,
+                    "one phase per fluid particle"
+                );
                 let profile = PairProfile::new(ifc.pair_cutoff * scene.spacing, D);
                 let n_eq = scene.spacing.powi(-(D as i32));
                 let lambda = lattice_lambda(&profile, scene.spacing, D);
@@ -284,7 +288,11 @@ impl<const D: usize> FlowSolver<D> {
         let (fnd, wnd) = self.number_density.split_at_mut(nf);
         let phase = &self.phase;
         let phase_mass = self.phase_mass;
-        let fluid_mass = |f: usize| phase.get(f).map_or(phase_mass[0], |&p| phase_mass[p as usize]);
+        let fluid_mass = |f: usize| {
+            phase
+                .get(f)
+                .map_or(phase_mass[0], |&p| phase_mass[p as usize])
+        };
         extrapolate(
             WallState {
                 pressure: wp,
@@ -320,14 +328,32 @@ impl<const D: usize> FlowSolver<D> {
                     strengths: *strengths,
                     profile: *profile,
                 };
-                accelerations(&mut self.accel, &fields, &materials, neighbors, kernel, domain, lf, g);
+                accelerations(
+                    &mut self.accel,
+                    &fields,
+                    &materials,
+                    neighbors,
+                    kernel,
+                    domain,
+                    lf,
+                    g,
+                );
             }
             _ => {
                 let materials = SinglePhase {
                     mass: eos.mass,
                     viscosity: self.params.viscosity,
                 };
-                accelerations(&mut self.accel, &fields, &materials, neighbors, kernel, domain, lf, g);
+                accelerations(
+                    &mut self.accel,
+                    &fields,
+                    &materials,
+                    neighbors,
+                    kernel,
+                    domain,
+                    lf,
+                    g,
+                );
             }
         }
     }

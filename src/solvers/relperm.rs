@@ -14,8 +14,7 @@ use crate::math::{Domain, Real, Vector};
 use crate::physics::pairforce::{lattice_lambda, lattice_virial, PairProfile, Strengths};
 use crate::scene::Scene;
 use crate::solvers::flow::{
-    expected_reynolds, pore_length, DensityMethod, FlowParams, FlowSolver, Instability,
-    Interface,
+    expected_reynolds, pore_length, DensityMethod, FlowParams, FlowSolver, Instability, Interface,
 };
 
 /// The part of the domain between the flow-axis buffers.
@@ -101,7 +100,8 @@ pub struct TwoPhaseSpec {
 }
 
 /// Solver parameters for a two-phase run on `scene` whose section has single-phase
-/// permeability `k` (m^2) and porosity `porosity`.
+/// permeability `k` (m^2) and porosity `porosity`. The pair-force cutoff and the sound
+/// speed make a two-phase step costlier than a single-phase one (measured in the README).
 ///
 /// The drive follows from the capillary number, `Ca = mu_0 U / sigma` with the pore velocity
 /// `U = k rho_0 g / (mu_0 phi)`. The sound speed is the largest of the single-phase rules
@@ -115,7 +115,7 @@ pub fn plan_two_phase<const D: usize>(
     porosity: Real,
 ) -> FlowParams<D> {
     let [f0, f1] = spec.fluids;
-    let l = pore_length(scene);
+    let l = section_pore_length(scene);
     let h = scene.smoothing_length;
     let g = spec
         .acceleration
@@ -128,7 +128,9 @@ pub fn plan_two_phase<const D: usize>(
     let delta = 0.01;
     let required = |f: &Fluid| {
         let nu = f.viscosity / f.density;
-        let u_max = (k * f.density * g / (f.viscosity * porosity)).max(g * l * l / (8.0 * nu));
+        // Peak speed: a few times the Darcy pore velocity (the Poiseuille peak of the largest
+        // pore, the single-phase rule, overestimates it tenfold in a packing).
+        let u_max = 3.0 * k * f.density * g / (f.viscosity * porosity);
         let rules = [
             10.0 * u_max,
             (g * l / delta).sqrt(),
@@ -136,6 +138,10 @@ pub fn plan_two_phase<const D: usize>(
             (spec.sigma / (f.density * l * delta)).sqrt(),
             (virial / (f.density * 0.03)).sqrt(),
         ];
+        crate::debug!(
+            "sound-speed rules for density {}: {rules:?} (l = {l}, k = {k})",
+            f.density
+        );
         rules.into_iter().fold(0.0, Real::max)
     };
     // c_a = c_0 sqrt(rho_0 / rho_a): scale each phase's requirement to phase 0.
@@ -164,6 +170,23 @@ pub fn plan_two_phase<const D: usize>(
             contact_angle_deg: spec.contact_angle_deg,
             pair_cutoff: spec.pair_cutoff,
         }),
+    }
+}
+
+/// Pore length of the section (m): [`pore_length`] without the buffers, whose pure fluid is
+/// far from any grain.
+pub fn section_pore_length<const D: usize>(scene: &Scene<D>) -> Real {
+    let section = Section::of(scene);
+    let p = &scene.particles;
+    let max = p
+        .fluid()
+        .filter(|&i| section.contains(&p.positions[i]))
+        .map(|i| p.surface_distance[i])
+        .fold(0.0, Real::max);
+    if max > 0.0 {
+        (2.0 * max).max(2.0 * scene.spacing)
+    } else {
+        pore_length(scene)
     }
 }
 
@@ -294,7 +317,8 @@ pub fn run_displacement<const D: usize>(
         samples.push(smp);
         let n = samples.len();
         if n > per_window {
-            let change = (samples[n - 1].saturation_0 - samples[n - 1 - per_window].saturation_0).abs();
+            let change =
+                (samples[n - 1].saturation_0 - samples[n - 1 - per_window].saturation_0).abs();
             if change < tolerance {
                 return Ok(DisplacementOutcome {
                     converged: true,

@@ -69,11 +69,7 @@ pub fn slit_scene_3d(b: Real, dx: Real, length: Real) -> Scene<3> {
 
 /// A periodic box of fluid only (no solid), edge `length` along every axis.
 pub fn fluid_box<const D: usize>(length: Real, dx: Real, ratio: Real) -> Scene<D> {
-    let domain = Domain::new(
-        Vector::<D>::zeros(),
-        Vector::<D>::repeat(length),
-        [true; D],
-    );
+    let domain = Domain::new(Vector::<D>::zeros(), Vector::<D>::repeat(length), [true; D]);
     let params = MeshParams {
         domain,
         spacing: dx,

@@ -1,0 +1,211 @@
+//! `porekit relperm` arguments. Every flag has a config-file key of the same name.
+
+use crate::pipeline::relperm::{Process, RelpermSettings};
+use crate::solvers::flow::DEFAULT_PAIR_CUTOFF;
+use crate::solvers::relperm::Fluid;
+use anyhow::{bail, Context};
+use clap::Args;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+#[derive(Args, Debug, Default, Clone, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub struct RelpermArgs {
+    #[arg(skip)]
+    #[serde(skip)]
+    pub scene: PathBuf,
+    /// Output directory (relperm.json, relperm.csv, kr.png/svg, recovery.png/svg, state.h5).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// drainage (non-wetting fluid invades) | imbibition (wetting fluid invades) | steady-state.
+    #[arg(long)]
+    pub process: Option<String>,
+    /// Static contact angle (deg), through the invading fluid (through the wetting fluid for
+    /// steady-state); default 130 drainage, 50 imbibition and steady-state.
+    #[arg(long)]
+    pub contact_angle: Option<f64>,
+    /// Wetting saturations for steady-state, comma-separated, each in (0, 1); default 0.2,0.4,0.6,0.8.
+    #[arg(long)]
+    pub saturations: Option<String>,
+    /// TOML file whose keys are these flags' names.
+    #[arg(long)]
+    #[serde(skip)]
+    pub config: Option<PathBuf>,
+    /// Interfacial tension (N/m); default 0.03 (water-oil).
+    #[arg(long)]
+    pub sigma: Option<f64>,
+    /// Wetting fluid density (kg/m^3); default 1000 (water).
+    #[arg(long)]
+    pub wetting_density: Option<f64>,
+    /// Wetting fluid viscosity (Pa s); default 1e-3 (water).
+    #[arg(long)]
+    pub wetting_viscosity: Option<f64>,
+    /// Non-wetting fluid density (kg/m^3); default 500 (seed 002's ratio 2).
+    #[arg(long)]
+    pub nonwetting_density: Option<f64>,
+    /// Non-wetting fluid viscosity (Pa s); default 5e-4 (seed 002's ratio 2).
+    #[arg(long)]
+    pub nonwetting_viscosity: Option<f64>,
+    /// Body acceleration along the flow axis (m/s^2); default: from --capillary-number.
+    #[arg(long)]
+    pub acceleration: Option<f64>,
+    /// Capillary number mu U / sigma of the invading fluid for the automatic drive; default 0.01.
+    #[arg(long)]
+    pub capillary_number: Option<f64>,
+    /// Single-phase permeability of the scene (m^2), e.g. from `porekit flow`; default: measured first.
+    #[arg(long)]
+    pub permeability: Option<f64>,
+    /// Displacement: saturation change per window that counts as steady (default 1e-3);
+    /// steady-state: relative change of the phase fluxes (default 1e-3).
+    #[arg(long)]
+    pub tolerance: Option<f64>,
+    /// Step cap (per saturation for steady-state); default 2e6.
+    #[arg(long)]
+    pub max_steps: Option<usize>,
+    /// Pair-force cutoff in particle spacings; default 5.
+    #[arg(long)]
+    pub pair_cutoff: Option<f64>,
+    /// Write a .pvd time series of the phase field (series.pvd, series/*.vtu).
+    #[arg(long)]
+    #[serde(default)]
+    pub vtk: bool,
+}
+
+impl RelpermArgs {
+    pub fn resolve(&self) -> anyhow::Result<RelpermSettings> {
+        let mut a = self.clone();
+        if let Some(cfg) = &self.config {
+            let text = std::fs::read_to_string(cfg)
+                .with_context(|| format!("cannot read config file {}", cfg.display()))?;
+            let file: RelpermArgs =
+                toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
+            a = a.or(file);
+        }
+        let output = a
+            .output
+            .clone()
+            .context("no output directory: give -o DIR")?;
+        let process = match a.process.as_deref() {
+            Some("drainage") => Process::Drainage,
+            Some("imbibition") => Process::Imbibition,
+            Some("steady-state") => Process::SteadyState,
+            Some(other) => {
+                bail!("--process must be drainage, imbibition or steady-state, got {other:?}")
+            }
+            None => bail!("no process: give --process drainage|imbibition|steady-state"),
+        };
+        let positive = |name: &str, v: Option<f64>, default: f64| -> anyhow::Result<f64> {
+            match v {
+                Some(x) if !(x.is_finite() && x > 0.0) => {
+                    bail!("--{name} must be a positive number, got {x}")
+                }
+                Some(x) => Ok(x),
+                None => Ok(default),
+            }
+        };
+        let theta = match a.contact_angle {
+            Some(t) if !(0.0..=180.0).contains(&t) => {
+                bail!("--contact-angle must lie in [0, 180] degrees, got {t}")
+            }
+            Some(t) => t,
+            None if process == Process::Drainage => 130.0,
+            None => 50.0,
+        };
+        match process {
+            Process::Drainage if theta < 90.0 => bail!(
+                "--contact-angle {theta} with --process drainage: the contact angle is measured through the invading fluid, which in drainage is non-wetting (90-180 degrees); use imbibition for a wetting invader"
+            ),
+            Process::Imbibition if theta > 90.0 => bail!(
+                "--contact-angle {theta} with --process imbibition: the contact angle is measured through the invading fluid, which in imbibition is wetting (0-90 degrees); use drainage for a non-wetting invader"
+            ),
+            Process::SteadyState if theta > 90.0 => bail!(
+                "--contact-angle {theta} with --process steady-state: the angle is measured through the wetting fluid (0-90 degrees)"
+            ),
+            _ => {}
+        }
+        let saturations: Vec<f64> = match a.saturations.as_deref() {
+            None => vec![0.2, 0.4, 0.6, 0.8],
+            Some(text) => text
+                .split(',')
+                .map(|t| {
+                    let v: f64 = t.trim().parse().with_context(|| {
+                        format!(
+                            "--saturations: {:?} is not a number (in {text:?})",
+                            t.trim()
+                        )
+                    })?;
+                    if !(v > 0.0 && v < 1.0) {
+                        bail!("--saturations: each saturation must lie in (0, 1), got {v}");
+                    }
+                    Ok(v)
+                })
+                .collect::<anyhow::Result<_>>()?,
+        };
+        let tolerance = match a.tolerance {
+            Some(t) if !(t > 0.0 && t < 1.0) => bail!("--tolerance must lie in (0, 1), got {t}"),
+            Some(t) => t,
+            None => 1e-3,
+        };
+        let max_steps = match a.max_steps {
+            Some(0) => bail!("--max-steps must be at least 1"),
+            Some(m) => m,
+            None => 2_000_000,
+        };
+        let pair_cutoff = positive("pair-cutoff", a.pair_cutoff, DEFAULT_PAIR_CUTOFF)?;
+        if pair_cutoff < 2.0 {
+            bail!("--pair-cutoff must be at least 2 spacings, got {pair_cutoff}");
+        }
+        Ok(RelpermSettings {
+            scene: a.scene.clone(),
+            output,
+            process,
+            wetting: Fluid {
+                density: positive("wetting-density", a.wetting_density, 1000.0)?,
+                viscosity: positive("wetting-viscosity", a.wetting_viscosity, 1e-3)?,
+            },
+            nonwetting: Fluid {
+                density: positive("nonwetting-density", a.nonwetting_density, 500.0)?,
+                viscosity: positive("nonwetting-viscosity", a.nonwetting_viscosity, 5e-4)?,
+            },
+            sigma: positive("sigma", a.sigma, 0.03)?,
+            contact_angle_deg: theta,
+            saturations,
+            acceleration: match a.acceleration {
+                Some(_) => Some(positive("acceleration", a.acceleration, 0.0)?),
+                None => None,
+            },
+            capillary_number: positive("capillary-number", a.capillary_number, 0.01)?,
+            permeability: match a.permeability {
+                Some(_) => Some(positive("permeability", a.permeability, 0.0)?),
+                None => None,
+            },
+            tolerance,
+            max_steps,
+            pair_cutoff,
+            vtk: a.vtk,
+        })
+    }
+
+    fn or(self, o: RelpermArgs) -> RelpermArgs {
+        RelpermArgs {
+            scene: self.scene,
+            output: self.output.or(o.output),
+            process: self.process.or(o.process),
+            contact_angle: self.contact_angle.or(o.contact_angle),
+            saturations: self.saturations.or(o.saturations),
+            config: self.config,
+            sigma: self.sigma.or(o.sigma),
+            wetting_density: self.wetting_density.or(o.wetting_density),
+            wetting_viscosity: self.wetting_viscosity.or(o.wetting_viscosity),
+            nonwetting_density: self.nonwetting_density.or(o.nonwetting_density),
+            nonwetting_viscosity: self.nonwetting_viscosity.or(o.nonwetting_viscosity),
+            acceleration: self.acceleration.or(o.acceleration),
+            capillary_number: self.capillary_number.or(o.capillary_number),
+            permeability: self.permeability.or(o.permeability),
+            tolerance: self.tolerance.or(o.tolerance),
+            max_steps: self.max_steps.or(o.max_steps),
+            pair_cutoff: self.pair_cutoff.or(o.pair_cutoff),
+            vtk: self.vtk || o.vtk,
+        }
+    }
+}

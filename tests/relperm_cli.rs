@@ -1,0 +1,202 @@
+//! `porekit relperm` through the binary: a short drainage and a steady-state run write every
+//! output; bad input exits 1 naming the flag and value, with nothing written.
+
+use porekit::io::image::write_png;
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_porekit");
+
+fn porekit(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(["--threads", "2"])
+        .args(args)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
+        .output()
+        .expect("cannot start porekit")
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "porekit failed ({:?}): {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// A 2D channel with a grain in the middle: 60 x 24 px, 2 px walls, mesh with `buffer` layers.
+fn scene(dir: &Path, buffer: usize) -> String {
+    let (w, h) = (60usize, 24usize);
+    let mut px = vec![0u16; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let wall = y < 2 || y >= h - 2;
+            let grain = ((x as f64 - 30.0).powi(2) + (y as f64 - 12.0).powi(2)).sqrt() < 5.0;
+            if wall || grain {
+                px[y * w + x] = 255;
+            }
+        }
+    }
+    let png = dir.join("channel.png");
+    let img = porekit::io::image::RawImage {
+        dims: vec![w, h],
+        data: px,
+        bits: 8,
+    };
+    write_png(&png, &img).unwrap();
+    let out = dir.join(format!("scene{buffer}.h5"));
+    let b = buffer.to_string();
+    ok(&porekit(&[
+        "mesh",
+        "--image",
+        png.to_str().unwrap(),
+        "--voxel-size",
+        "1e-5",
+        "--buffer",
+        &b,
+        "-o",
+        out.to_str().unwrap(),
+    ]));
+    out.to_str().unwrap().to_string()
+}
+
+#[test]
+fn drainage_writes_results_plots_and_series() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = scene(dir.path(), 4);
+    let out = dir.path().join("drain");
+    let o = porekit(&[
+        "relperm",
+        &sc,
+        "-o",
+        out.to_str().unwrap(),
+        "--process",
+        "drainage",
+        "--max-steps",
+        "300",
+        "--vtk",
+    ]);
+    ok(&o);
+    let j: Value =
+        serde_json::from_slice(&std::fs::read(out.join("relperm.json")).unwrap()).unwrap();
+    for key in [
+        "process",
+        "contact_angle_deg",
+        "capillary_number",
+        "viscosity_ratio",
+        "density_ratio",
+        "initial_saturation",
+        "residual_saturation",
+        "recovery_factor",
+        "breakthrough_time",
+        "converged",
+        "wall_seconds",
+        "permeability_m2",
+    ] {
+        assert!(j.get(key).is_some(), "relperm.json lacks {key}: {j}");
+    }
+    assert_eq!(j["process"], "drainage");
+    assert_eq!(j["contact_angle_deg"], 130.0);
+    assert_eq!(
+        j["converged"], false,
+        "300 steps cannot reach steady saturation"
+    );
+    // Seed 002's defaults: both ratios 2 (here non-wetting over wetting: 1/2).
+    assert!((j["viscosity_ratio"].as_f64().unwrap() - 0.5).abs() < 1e-12);
+    // Drainage from a fully wetting-saturated section: S_w starts at 1 and the residual is
+    // the wetting saturation left, which can only fall.
+    assert_eq!(j["initial_saturation"], 1.0);
+    let res = j["residual_saturation"].as_f64().unwrap();
+    let rf = j["recovery_factor"].as_f64().unwrap();
+    assert!(
+        res > 0.0 && res <= 1.0 && (rf - (1.0 - res)).abs() < 1e-9,
+        "{res} {rf}"
+    );
+    let csv = std::fs::read_to_string(out.join("relperm.csv")).unwrap();
+    assert!(csv.starts_with("step,time,saturation_wetting,kr_wetting,kr_nonwetting,recovery"));
+    assert!(csv.lines().count() > 2);
+    for f in [
+        "kr.png",
+        "kr.svg",
+        "recovery.png",
+        "recovery.svg",
+        "state.h5",
+        "series.pvd",
+    ] {
+        assert!(out.join(f).is_file(), "missing {f}");
+    }
+    assert!(std::fs::read_dir(out.join("series")).unwrap().count() >= 2);
+}
+
+#[test]
+fn steady_state_gives_one_point_per_saturation() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = scene(dir.path(), 0);
+    let out = dir.path().join("ss");
+    ok(&porekit(&[
+        "relperm",
+        &sc,
+        "-o",
+        out.to_str().unwrap(),
+        "--process",
+        "steady-state",
+        "--saturations",
+        "0.3,0.7",
+        "--max-steps",
+        "200",
+    ]));
+    let j: Value =
+        serde_json::from_slice(&std::fs::read(out.join("relperm.json")).unwrap()).unwrap();
+    let pts = j["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 2);
+    assert!((pts[0]["saturation_wetting"].as_f64().unwrap() - 0.3).abs() < 0.01);
+    assert!((pts[1]["saturation_wetting"].as_f64().unwrap() - 0.7).abs() < 0.01);
+    assert!(out.join("kr.svg").is_file() && !out.join("recovery.svg").exists());
+}
+
+fn bad(args: &[&str], needles: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = scene(dir.path(), if args.contains(&"no-buffer") { 0 } else { 4 });
+    let out = dir.path().join("out");
+    let mut all = vec!["relperm", sc.as_str(), "-o", out.to_str().unwrap()];
+    all.extend(args.iter().filter(|a| **a != "no-buffer"));
+    let o = porekit(&all);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "message lacks {n:?}: {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out.join("relperm.json").exists());
+}
+
+#[test]
+fn bad_input_exits_1_naming_field_and_value() {
+    bad(
+        &["--process", "drainage", "--contact-angle", "200"],
+        &["--contact-angle", "200"],
+    );
+    bad(
+        &["--process", "imbibition", "--contact-angle=-5"],
+        &["--contact-angle", "-5"],
+    );
+    bad(&["--process", "soak"], &["--process", "soak"]);
+    bad(
+        &["--process", "steady-state", "--saturations", "0.5,1.2"],
+        &["--saturations", "1.2"],
+    );
+    bad(
+        &["--process", "steady-state", "--saturations", "0"],
+        &["--saturations", "0"],
+    );
+    bad(
+        &["no-buffer", "--process", "drainage"],
+        &["buffer_layers = 0", "--buffer"],
+    );
+    bad(
+        &["--process", "drainage", "--contact-angle", "40"],
+        &["--contact-angle 40", "drainage"],
+    );
+}
