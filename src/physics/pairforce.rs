@@ -211,17 +211,44 @@ mod tests {
         }
     }
 
+    /// The lattice virial converges to the integral of the cut force, and the integral to
+    /// infinity to the closed form of VALIDATION T2 (`bulk_virial_pressure`).
     #[test]
     fn lattice_virial_converges_to_the_mean_field() {
         for dim in [2usize, 3] {
             let p = PairProfile::new(3.5, dim);
-            let dx: Real = 0.1;
-            let n = dx.powi(-(dim as i32));
-            let want = bulk_virial_pressure(&p, 1.0, n, dim);
-            let got = lattice_virial(&p, dx, dim);
+            let n: Real = 1.0;
+            // P = (n^2 / (2 D)) integral r f(r) d^D r, f = factor * r, shell area S_D r^(D-1).
+            let shell = if dim == 2 {
+                2.0 * std::f64::consts::PI
+            } else {
+                4.0 * std::f64::consts::PI
+            };
+            let integral = |prof: &PairProfile, r_max: Real| {
+                let dr = 1e-4;
+                let mut sum = 0.0;
+                let mut r = 0.5 * dr;
+                while r < r_max {
+                    sum += prof.factor(r * r) * r * r * shell * r.powi(dim as i32 - 1) * dr;
+                    r += dr;
+                }
+                n * n * sum / (2.0 * dim as Real)
+            };
+            let wide = PairProfile { cutoff: 50.0, ..p };
+            let closed = bulk_virial_pressure(&p, 1.0, n, dim);
+            let uncut = integral(&wide, 20.0);
             assert!(
-                (got / want - 1.0).abs() < 0.01,
-                "dim {dim}: {got} vs {want}"
+                (uncut / closed - 1.0).abs() < 1e-4,
+                "dim {dim}: {uncut} vs {closed}"
+            );
+            let cut = integral(&p, 3.5);
+            let dx: Real = 0.1;
+            let lattice = lattice_virial(&p, dx, dim) * dx.powi(dim as i32);
+            // lattice_virial is per unit s at n = dx^-D; rescale to n = 1 (P ~ n^2).
+            let lattice = lattice * dx.powi(dim as i32);
+            assert!(
+                (lattice / cut - 1.0).abs() < 0.01,
+                "dim {dim}: {lattice} vs {cut}"
             );
         }
     }

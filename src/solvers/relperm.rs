@@ -128,9 +128,10 @@ pub fn plan_two_phase<const D: usize>(
     let delta = 0.01;
     let required = |f: &Fluid| {
         let nu = f.viscosity / f.density;
-        // Peak speed: a few times the Darcy pore velocity (the Poiseuille peak of the largest
-        // pore, the single-phase rule, overestimates it tenfold in a packing).
-        let u_max = 3.0 * k * f.density * g / (f.viscosity * porosity);
+        // Peak speed: 1.5 times the Darcy pore velocity (exact for a slit; the Poiseuille
+        // peak of the largest pore, the single-phase rule, overestimates it tenfold in a
+        // packing).
+        let u_max = 1.5 * k * f.density * g / (f.viscosity * porosity);
         let rules = [
             10.0 * u_max,
             (g * l / delta).sqrt(),
