@@ -43,7 +43,7 @@ fn droplet_pressure_jump<const D: usize>(r_drop: Real, t_end: Real) -> Real {
     let mut s =
         FlowSolver::with_phases(&scene, two_phase_params::<D>(1.0, 90.0, 10.0), phase).unwrap();
     let (mut sum, mut count) = (0.0, 0);
-    let samples = 50;
+    let samples = 100;
     for k in 1..=samples {
         s.advance_to(t_end * k as Real / samples as Real).unwrap();
         s.check().unwrap();
@@ -72,7 +72,7 @@ fn young_laplace_2d() {
     let radii = [8.0, 12.0, 16.0];
     let jumps: Vec<Real> = radii
         .iter()
-        .map(|&r| droplet_pressure_jump::<2>(r, 250.0))
+        .map(|&r| droplet_pressure_jump::<2>(r, 400.0))
         .collect();
     eprintln!("pressure jumps {jumps:?} at R {radii:?}");
     // least squares dp = a + sigma / R
