@@ -1,5 +1,5 @@
 # Quick start: set up, build, and run the stages on the bundled samples.
-#   make -C pipelines/quickstart          # install HDF5 if missing, build, mesh + flow the samples
+#   make -C pipelines/quickstart          # install HDF5 if missing, build, mesh + flow + relperm the samples
 #   make -C pipelines/quickstart test     # install HDF5 if missing, run the test suite
 ROOT    := $(abspath $(CURDIR)/../..)
 PK      := $(ROOT)/target/release/porekit
@@ -7,9 +7,10 @@ OUT     := $(CURDIR)/out
 SAMPLES := $(ROOT)/samples
 
 .PHONY: all deps build test clean
-all: $(OUT)/pack2d-flow/flow.json $(OUT)/spheres64-flow/flow.json
+all: $(OUT)/pack2d-flow/flow.json $(OUT)/spheres64-flow/flow.json $(OUT)/drain2d/relperm.json
 	@echo; echo "== results"; \
-	for f in $^; do python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(sys.argv[1], 'k =', '%.4e m^2 = %.4e mD' % (d['permeability_m2'], d['permeability_mD']), 'converged' if d['converged'] else 'NOT converged')" $$f; done
+	for f in $(filter %flow.json,$^); do python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(sys.argv[1], 'k =', '%.4e m^2 = %.4e mD' % (d['permeability_m2'], d['permeability_mD']), 'converged' if d['converged'] else 'NOT converged')" $$f; done; \
+	python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(sys.argv[1], 'S_w residual =', '%.4f' % d['residual_saturation'], 'recovery =', '%.4f' % d['recovery_factor'], '(short demo run: not converged)' if not d['converged'] else '')" $(OUT)/drain2d/relperm.json
 
 # System library for the hdf5 crate (Debian/Ubuntu).
 deps:
@@ -38,6 +39,15 @@ $(OUT)/spheres64.h5: $(SAMPLES)/spheres64.tif | build
 	$(PK) mesh --image $< --voxel-size 5e-6 --crop 0:32,0:32,0:32 -o $@ --vtk $(OUT)/spheres64.vtu
 $(OUT)/spheres64-flow/flow.json: $(OUT)/spheres64.h5
 	$(PK) flow $< -o $(OUT)/spheres64-flow --tolerance 1e-3 --vtk
+
+# 2D drainage demo on seed 002's basic model with 3 h inlet/outlet buffers (reduced units:
+# sigma 5.5, density and viscosity ratio 2, Ca 0.018); 4000 steps only, so not converged.
+$(OUT)/pack2d-buffered.h5: $(SAMPLES)/seed002_relperm.toml | build
+	mkdir -p $(OUT)
+	$(PK) mesh --packing $< --buffer 6 -o $@
+$(OUT)/drain2d/relperm.json: $(OUT)/pack2d-buffered.h5
+	$(PK) relperm $< -o $(OUT)/drain2d --process drainage --sigma 5.5 --wetting-density 1 --wetting-viscosity 1 \
+		--nonwetting-density 0.5 --nonwetting-viscosity 0.5 --capillary-number 0.018 --max-steps 4000 --vtk
 
 test: deps
 	cd $(ROOT) && cargo test --release
