@@ -1,5 +1,6 @@
 //! `porekit flow` arguments. Every flag has a config-file key of the same name.
 
+use super::{positive, read_config};
 use crate::pipeline::flow::FlowSettings;
 use crate::solvers::flow::{DensityMethod, RunSpec};
 use anyhow::{bail, Context};
@@ -62,11 +63,7 @@ pub struct FlowArgs {
 impl FlowArgs {
     pub fn resolve(&self) -> anyhow::Result<FlowSettings> {
         let mut a = self.clone();
-        if let Some(cfg) = &self.config {
-            let text = std::fs::read_to_string(cfg)
-                .with_context(|| format!("cannot read config file {}", cfg.display()))?;
-            let file: FlowArgs =
-                toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
+        if let Some(file) = read_config::<FlowArgs>(self.config.as_deref())? {
             a = a.or(file);
         }
         let output = a
@@ -74,14 +71,6 @@ impl FlowArgs {
             .clone()
             .context("no output directory: give -o DIR")?;
         let mut spec = RunSpec::default();
-        let positive = |name: &str, v: Option<f64>| -> anyhow::Result<Option<f64>> {
-            match v {
-                Some(x) if !(x.is_finite() && x > 0.0) => {
-                    bail!("--{name} must be a positive number, got {x}")
-                }
-                other => Ok(other),
-            }
-        };
         if let Some(v) = positive("density", a.density)? {
             spec.density = v;
         }

@@ -1,6 +1,7 @@
 //! `porekit mesh` arguments. Every flag has a config-file key of the same name
 //! (`--voxel-size` <-> `voxel-size = ...`); flags override the file.
 
+use super::read_config;
 use crate::kernel::KernelKind;
 use crate::math::parse_axis;
 use crate::pipeline::mesh::{Input, Lateral, MeshSettings};
@@ -80,11 +81,7 @@ impl MeshArgs {
     /// Merge the config file (if any) under the flags and validate into settings.
     pub fn resolve(&self) -> anyhow::Result<MeshSettings> {
         let mut a = self.clone();
-        if let Some(cfg) = &self.config {
-            let text = std::fs::read_to_string(cfg)
-                .with_context(|| format!("cannot read config file {}", cfg.display()))?;
-            let file: MeshArgs =
-                toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
+        if let Some(file) = read_config::<MeshArgs>(self.config.as_deref())? {
             a = a.or(file);
         }
         let output = a

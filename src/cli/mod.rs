@@ -72,6 +72,28 @@ pub struct RelpermCommand {
     pub args: RelpermArgs,
 }
 
+/// The settings of a TOML config file (`--config`), if one is given; every key is a flag name.
+fn read_config<T: serde::de::DeserializeOwned>(
+    cfg: Option<&std::path::Path>,
+) -> anyhow::Result<Option<T>> {
+    use anyhow::Context;
+    let Some(cfg) = cfg else { return Ok(None) };
+    let text = std::fs::read_to_string(cfg)
+        .with_context(|| format!("cannot read config file {}", cfg.display()))?;
+    let file = toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
+    Ok(Some(file))
+}
+
+/// `value` when it is absent or a positive finite number; otherwise an error naming `--flag`.
+fn positive(flag: &str, value: Option<f64>) -> anyhow::Result<Option<f64>> {
+    match value {
+        Some(x) if !(x.is_finite() && x > 0.0) => {
+            anyhow::bail!("--{flag} must be a positive number, got {x}")
+        }
+        other => Ok(other),
+    }
+}
+
 /// Parse the command line and run it.
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();

@@ -1,5 +1,6 @@
 //! `porekit relperm` arguments. Every flag has a config-file key of the same name.
 
+use super::{positive, read_config};
 use crate::pipeline::relperm::{Process, RelpermSettings};
 use crate::solvers::flow::DEFAULT_PAIR_CUTOFF;
 use crate::solvers::relperm::Fluid;
@@ -74,11 +75,7 @@ pub struct RelpermArgs {
 impl RelpermArgs {
     pub fn resolve(&self) -> anyhow::Result<RelpermSettings> {
         let mut a = self.clone();
-        if let Some(cfg) = &self.config {
-            let text = std::fs::read_to_string(cfg)
-                .with_context(|| format!("cannot read config file {}", cfg.display()))?;
-            let file: RelpermArgs =
-                toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
+        if let Some(file) = read_config::<RelpermArgs>(self.config.as_deref())? {
             a = a.or(file);
         }
         let output = a
@@ -94,14 +91,8 @@ impl RelpermArgs {
             }
             None => bail!("no process: give --process drainage|imbibition|steady-state"),
         };
-        let positive = |name: &str, v: Option<f64>, default: f64| -> anyhow::Result<f64> {
-            match v {
-                Some(x) if !(x.is_finite() && x > 0.0) => {
-                    bail!("--{name} must be a positive number, got {x}")
-                }
-                Some(x) => Ok(x),
-                None => Ok(default),
-            }
+        let or_default = |flag: &str, v: Option<f64>, default: f64| -> anyhow::Result<f64> {
+            Ok(positive(flag, v)?.unwrap_or(default))
         };
         let theta = match a.contact_angle {
             Some(t) if !(0.0..=180.0).contains(&t) => {
@@ -151,7 +142,7 @@ impl RelpermArgs {
             Some(m) => m,
             None => 2_000_000,
         };
-        let pair_cutoff = positive("pair-cutoff", a.pair_cutoff, DEFAULT_PAIR_CUTOFF)?;
+        let pair_cutoff = or_default("pair-cutoff", a.pair_cutoff, DEFAULT_PAIR_CUTOFF)?;
         if pair_cutoff < 2.0 {
             bail!("--pair-cutoff must be at least 2 spacings, got {pair_cutoff}");
         }
@@ -160,25 +151,19 @@ impl RelpermArgs {
             output,
             process,
             wetting: Fluid {
-                density: positive("wetting-density", a.wetting_density, 1000.0)?,
-                viscosity: positive("wetting-viscosity", a.wetting_viscosity, 1e-3)?,
+                density: or_default("wetting-density", a.wetting_density, 1000.0)?,
+                viscosity: or_default("wetting-viscosity", a.wetting_viscosity, 1e-3)?,
             },
             nonwetting: Fluid {
-                density: positive("nonwetting-density", a.nonwetting_density, 500.0)?,
-                viscosity: positive("nonwetting-viscosity", a.nonwetting_viscosity, 5e-4)?,
+                density: or_default("nonwetting-density", a.nonwetting_density, 500.0)?,
+                viscosity: or_default("nonwetting-viscosity", a.nonwetting_viscosity, 5e-4)?,
             },
-            sigma: positive("sigma", a.sigma, 0.03)?,
+            sigma: or_default("sigma", a.sigma, 0.03)?,
             contact_angle_deg: theta,
             saturations,
-            acceleration: match a.acceleration {
-                Some(_) => Some(positive("acceleration", a.acceleration, 0.0)?),
-                None => None,
-            },
-            capillary_number: positive("capillary-number", a.capillary_number, 0.01)?,
-            permeability: match a.permeability {
-                Some(_) => Some(positive("permeability", a.permeability, 0.0)?),
-                None => None,
-            },
+            acceleration: positive("acceleration", a.acceleration)?,
+            capillary_number: or_default("capillary-number", a.capillary_number, 0.01)?,
+            permeability: positive("permeability", a.permeability)?,
             tolerance,
             max_steps,
             pair_cutoff,

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use ::image::{ImageFormat, Rgb, RgbImage};
 
-use super::{write_bytes_atomic, IoError};
+use super::{write_bytes_atomic, xml_escape, IoError};
 
 /// One curve of a [`Plot`]. Points with a non-finite coordinate are skipped.
 #[derive(Clone, Debug, PartialEq)]
@@ -676,24 +676,6 @@ fn svg_shape(shape: &Shape) -> String {
 
 fn hex([r, g, b]: Color) -> String {
     format!("#{r:02x}{g:02x}{b:02x}")
-}
-
-/// `text` with the XML special characters escaped and control characters (which XML 1.0
-/// forbids) dropped.
-fn xml_escape(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c if c.is_control() => {}
-            c => out.push(c),
-        }
-    }
-    out
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -6,7 +6,7 @@
 //! VTK points and vectors have 3 components: 2D positions get z = 0 and 2D vectors a zero
 //! third component.
 
-use super::{atomic_write, write_bytes_atomic, FieldRef, IoError};
+use super::{atomic_write, write_bytes_atomic, xml_escape, FieldRef, IoError};
 use crate::scene::Scene;
 use std::path::Path;
 use vtkio::model::{
@@ -120,22 +120,6 @@ pub fn write_scene_vtu<const D: usize>(path: &Path, scene: &Scene<D>) -> Result<
             ("volume", FieldRef::Scalar(&p.volumes)),
         ],
     )
-}
-
-/// Escape text for an XML attribute value.
-fn xml_escape(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c => out.push(c),
-        }
-    }
-    out
 }
 
 /// Write a ParaView collection (`.pvd`) listing `(time (s), file name relative to the .pvd)`

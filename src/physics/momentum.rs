@@ -34,8 +34,9 @@ pub trait Materials: Sync {
     const PAIR_FORCES: bool;
     /// Mass of fluid particle `i` (kg; kg/m in 2D).
     fn mass(&self, i: usize) -> Real;
-    /// Dynamic viscosity of fluid particle `i` (Pa s).
-    fn viscosity(&self, i: usize) -> Real;
+    /// Dynamic viscosity between fluid particle `i` and particle `j` (fluid or wall; a wall
+    /// takes `i`'s) (Pa s).
+    fn pair_viscosity(&self, i: usize, j: usize) -> Real;
     /// Pair force on `i` from `j` divided by `x_i - x_j`, for `r2 = |x_i - x_j|^2` (any
     /// particle `j`: fluid or wall).
     fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real;
@@ -56,7 +57,7 @@ impl Materials for SinglePhase {
         self.mass
     }
     #[inline(always)]
-    fn viscosity(&self, _: usize) -> Real {
+    fn pair_viscosity(&self, _: usize, _: usize) -> Real {
         self.viscosity
     }
     #[inline(always)]
@@ -72,14 +73,34 @@ impl Materials for SinglePhase {
 /// Two immiscible fluids (phase 0 and 1 per fluid particle) and a solid (material 2).
 pub struct TwoPhase<'a> {
     /// Phase of each fluid particle.
-    pub phase: &'a [u8],
-    pub mass: [Real; 2],
-    pub viscosity: [Real; 2],
-    pub strengths: Strengths,
-    pub profile: PairProfile,
+    phase: &'a [u8],
+    mass: [Real; 2],
+    /// Viscosity between materials `a` and `b` (the harmonic mean across phases; a wall takes
+    /// the fluid's), tabulated so the pair loop does no division for it.
+    viscosity: [[Real; 3]; 2],
+    strengths: Strengths,
+    profile: PairProfile,
 }
 
-impl TwoPhase<'_> {
+impl<'a> TwoPhase<'a> {
+    pub fn new(
+        phase: &'a [u8],
+        mass: [Real; 2],
+        viscosity: [Real; 2],
+        strengths: Strengths,
+        profile: PairProfile,
+    ) -> Self {
+        let [a, b] = viscosity;
+        let cross = 2.0 * a * b / (a + b);
+        Self {
+            phase,
+            mass,
+            viscosity: [[a, cross, a], [cross, b, b]],
+            strengths,
+            profile,
+        }
+    }
+
     #[inline(always)]
     fn material(&self, j: usize) -> usize {
         self.phase.get(j).map_or(2, |&p| p as usize)
@@ -93,8 +114,8 @@ impl Materials for TwoPhase<'_> {
         self.mass[self.phase[i] as usize]
     }
     #[inline(always)]
-    fn viscosity(&self, i: usize) -> Real {
-        self.viscosity[self.phase[i] as usize]
+    fn pair_viscosity(&self, i: usize, j: usize) -> Real {
+        self.viscosity[self.phase[i] as usize][self.material(j)]
     }
     #[inline(always)]
     fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real {
@@ -127,13 +148,11 @@ pub fn accelerations<const D: usize, M: Materials>(
     // particles sample its repulsive core, not by the kernel).
     let reach2 = support2.max(materials.pair_cutoff().powi(2));
     let eta2 = 0.01 * kernel.h * kernel.h;
-    let n_fluid = accel.len();
     accel.par_iter_mut().enumerate().for_each(|(i, a)| {
         let xi = f.positions[i];
         let vi = f.velocity[i];
         let ni = f.number_density[i];
         let pi_n2 = f.pressure[i] / (ni * ni);
-        let mu_i = materials.viscosity(i);
         let mut sum = Vector::<D>::zeros();
         for &j in neighbors.of(i) {
             let j = j as usize;
@@ -153,12 +172,7 @@ pub fn accelerations<const D: usize, M: Materials>(
             let r = r2.sqrt();
             let dw = kernel.dw_dr(r);
             let nj = f.number_density[j];
-            let mu_ij = if M::PAIR_FORCES && j < n_fluid {
-                let mu_j = materials.viscosity(j);
-                2.0 * mu_i * mu_j / (mu_i + mu_j)
-            } else {
-                mu_i
-            };
+            let mu_ij = materials.pair_viscosity(i, j);
             radial -= (pi_n2 + f.pressure[j] / (nj * nj)) * dw / r;
             let visc = 2.0 * mu_ij / laplacian_factor * r * dw / (ni * nj * (r2 + eta2));
             sum += radial * d + visc * (vi - f.velocity[j]);

@@ -146,6 +146,28 @@ impl Strengths {
     }
 }
 
+/// Everything a two-phase run derives from `sigma`, the contact angle and the cutoff on a
+/// lattice of spacing `dx`: the profile, the strengths and the bulk pair virial (Pa, negative).
+#[derive(Clone, Copy, Debug)]
+pub struct Calibration {
+    pub profile: PairProfile,
+    pub strengths: Strengths,
+    pub bulk_virial: Real,
+}
+
+impl Calibration {
+    pub fn new(sigma: Real, theta_deg: Real, cutoff: Real, dx: Real, dim: usize) -> Self {
+        let profile = PairProfile::new(cutoff, dim);
+        let n = dx.powi(-(dim as i32));
+        let strengths = Strengths::new(sigma, theta_deg, n, lattice_lambda(&profile, dx, dim));
+        Self {
+            profile,
+            strengths,
+            bulk_virial: strengths.s[0][0] * lattice_virial(&profile, dx, dim),
+        }
+    }
+}
+
 /// Mean-field bulk virial pressure of the pair forces (Pa; VALIDATION T2, force to infinity):
 /// `P = (n^2 / (2 D)) integral r f(r) d^D r`, negative (cohesive). The EOS background
 /// pressure must exceed its magnitude or the bulk goes into tension.

@@ -1,8 +1,9 @@
 //! `porekit flow`: scene -> single-phase SPH to steady state -> permeability.
 
-use crate::io::scene_file::{read_scene, read_scene_dim, write_scene_with_fields};
+use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
-use crate::math::{axis_name, parse_axis, Real, Vector};
+use crate::math::{axis_name, parse_axis, Real};
+use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
 use crate::solvers::flow::{plan_run, pore_length, FlowSolver, RunSpec, Sample};
@@ -31,29 +32,6 @@ pub fn run(s: &FlowSettings) -> anyhow::Result<()> {
         2 => run_dim::<2>(s),
         3 => run_dim::<3>(s),
         d => bail!("{}: dim = {d}, expected 2 or 3", s.scene.display()),
-    }
-}
-
-/// Snapshot of the last state that passed the stability checks.
-struct Snapshot<const D: usize> {
-    step: usize,
-    time: Real,
-    positions: Vec<Vector<D>>,
-    velocity: Vec<Vector<D>>,
-    number_density: Vec<Real>,
-    pressure: Vec<Real>,
-}
-
-impl<const D: usize> Snapshot<D> {
-    fn of(s: &FlowSolver<D>) -> Self {
-        Self {
-            step: s.steps,
-            time: s.time,
-            positions: s.positions.clone(),
-            velocity: s.velocity.clone(),
-            number_density: s.number_density.clone(),
-            pressure: s.pressure.clone(),
-        }
     }
 }
 
@@ -266,10 +244,7 @@ fn write_history(path: &Path, samples: &[Sample]) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn flatten<const D: usize>(v: &[Vector<D>]) -> Vec<Real> {
-    v.iter().flat_map(|x| x.iter().copied()).collect()
-}
-
+/// State file of a flow run: the snapshot plus the run parameters.
 fn write_state<const D: usize>(
     path: &Path,
     scene: &Scene<D>,
@@ -277,13 +252,7 @@ fn write_state<const D: usize>(
     params: &crate::solvers::flow::FlowParams<D>,
     axis: usize,
 ) -> anyhow::Result<()> {
-    let mut state = scene.clone();
-    state.particles.positions = snap.positions.clone();
-    let velocity = flatten(&snap.velocity);
-    let phase = vec![0u8; state.particles.len()];
     let attrs = [
-        ("step", AttrValue::U64(snap.step as u64)),
-        ("time", AttrValue::F64(snap.time)),
         ("axis", AttrValue::U64(axis as u64)),
         ("density_kg_m3", AttrValue::F64(params.density)),
         ("viscosity_pa_s", AttrValue::F64(params.viscosity)),
@@ -297,14 +266,7 @@ fn write_state<const D: usize>(
             AttrValue::F64(params.background_pressure),
         ),
     ];
-    let fields = [
-        ("velocity", FieldRef::Vector(&velocity)),
-        ("number_density", FieldRef::Scalar(&snap.number_density)),
-        ("pressure", FieldRef::Scalar(&snap.pressure)),
-        ("phase", FieldRef::U8(&phase)),
-    ];
-    write_scene_with_fields(path, &state, &attrs, &fields)?;
-    Ok(())
+    state::write_state(path, scene, snap, &attrs)
 }
 
 fn write_flow_vtu<const D: usize>(

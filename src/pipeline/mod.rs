@@ -5,6 +5,7 @@ pub mod flow;
 pub mod info;
 pub mod mesh;
 pub mod relperm;
+pub mod state;
 
 /// The numerics failed (instability); maps to exit code 2. The message names the step,
 /// the cause and where the last good state was written.

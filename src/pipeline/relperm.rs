@@ -2,17 +2,18 @@
 //! recovery factor (relperm.json, relperm.csv, kr and recovery plots, optional .pvd series).
 
 use crate::io::plot::{write_plot, Plot, Series, Style};
-use crate::io::scene_file::{read_scene, read_scene_dim, write_scene_with_fields};
+use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::vtk::{write_pvd, write_vtu};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
-use crate::math::{axis_name, Real, Vector};
+use crate::math::{axis_name, Real};
 use crate::pipeline::flow::MILLIDARCY;
+use crate::pipeline::state::{self, all_phases, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
 use crate::solvers::flow::{plan_run, FlowSolver, RunSpec};
 use crate::solvers::relperm::{
-    displacement_phases, plan_two_phase, run_displacement, run_steady_state, wetting_first_phases,
-    Fluid, Section, TwoPhaseSample, TwoPhaseSpec,
+    displacement_phases, plan_two_phase, run_displacement, run_steady_state, section_pore_length,
+    wetting_first_phases, Fluid, Section, TwoPhaseSample, TwoPhaseSpec,
 };
 use crate::{info, warn};
 use anyhow::{bail, Context};
@@ -198,13 +199,7 @@ fn displacement<const D: usize>(
     let mut solver = FlowSolver::with_phases(scene, params, displacement_phases(scene))
         .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
     let mut frames = Frames::new(s);
-    let mut last_good = (
-        solver.steps,
-        solver.time,
-        solver.positions.clone(),
-        solver.velocity.clone(),
-        solver.phase.clone(),
-    );
+    let mut last_good = Snapshot::of(&solver);
     let mut last_print = Instant::now();
     let mut history: Vec<TwoPhaseSample> = Vec::new();
     let outcome = run_displacement(
@@ -216,15 +211,9 @@ fn displacement<const D: usize>(
         s.tolerance,
         s.max_steps,
         |sv, smp| {
-            last_good = (
-                sv.steps,
-                sv.time,
-                sv.positions.clone(),
-                sv.velocity.clone(),
-                sv.phase.clone(),
-            );
+            last_good = Snapshot::of(sv);
             if history.len().is_multiple_of(FRAME_EVERY) {
-                frames.add(scene, sv);
+                frames.add(sv);
             }
             history.push(smp.clone());
             if last_print.elapsed().as_secs_f64() > 5.0 {
@@ -240,37 +229,37 @@ fn displacement<const D: usize>(
         Ok(o) => o,
         Err(e) => {
             let state = s.output.join("state.h5");
-            let failed_at = solver.steps;
-            solver.positions = last_good.2;
-            solver.velocity = last_good.3;
-            solver.phase = last_good.4;
-            solver.steps = last_good.0;
-            solver.time = last_good.1;
-            write_state(&state, scene, &solver)?;
+            write_state(&state, scene, &last_good, &solver)?;
             write_csv(&s.output.join("relperm.csv"), &history, wet, None)?;
             return Err(NumericsFailure(format!(
-                "the two-phase flow went unstable at step {failed_at}: {e}; the last good state (step {}) is in {}",
+                "the two-phase flow went unstable at step {}: {e}; the last good state (step {}) is in {}",
                 solver.steps,
+                last_good.step,
                 state.display()
             ))
             .into());
         }
     };
-    frames.add(scene, &solver);
+    frames.add(&solver);
     frames.finish()?;
     let samples = &outcome.samples;
     let last = samples.last().unwrap();
     // The resident (displaced) phase is 1; it filled the section at the start.
     let initial_resident = 1.0 - samples[0].saturation_0;
     let residual = 1.0 - last.saturation_0;
-    let recovery = (initial_resident - residual) / initial_resident.max(1e-12);
+    let recovery = recovery_factor(initial_resident, last.saturation_0);
     write_csv(
         &s.output.join("relperm.csv"),
         samples,
         wet,
         Some(initial_resident),
     )?;
-    write_state(&s.output.join("state.h5"), scene, &solver)?;
+    write_state(
+        &s.output.join("state.h5"),
+        scene,
+        &Snapshot::of(&solver),
+        &solver,
+    )?;
     plots(s, samples, wet, Some(initial_resident))?;
     let total_pore_velocity = (last.flux[0] + last.flux[1]) / porosity;
     let warnings = kr_warnings(samples, &fluids);
@@ -316,17 +305,13 @@ fn displacement<const D: usize>(
         "simulated_time": solver.time,
         "permeability_m2": k,
         "permeability_mD": k / MILLIDARCY,
-        "body_acceleration_m_s2": params_g(&solver, section),
+        "body_acceleration_m_s2": g,
         "sound_speed_m_s": solver.params.sound_speed,
         "interfacial_tension_n_m": s.sigma,
         "particles_fluid": scene.particles.n_fluid,
         "particles_solid": scene.particles.n_solid(),
         "warnings": warnings,
     }))
-}
-
-fn params_g<const D: usize>(s: &FlowSolver<D>, section: &Section) -> Real {
-    s.params.body_acceleration[section.axis]
 }
 
 fn steady_state<const D: usize>(
@@ -342,15 +327,16 @@ fn steady_state<const D: usize>(
     let mut points: Vec<TwoPhaseSample> = Vec::new();
     let mut all_converged = true;
     let mut warnings = Vec::new();
+    // One set of parameters for every saturation: only the phase arrangement changes.
+    let params = plan_two_phase(scene, &spec, k, porosity);
+    let g = params.body_acceleration[section.axis];
+    let nu = (fluids[0].viscosity / fluids[0].density).min(fluids[1].viscosity / fluids[1].density);
+    let l = section_pore_length(scene);
+    let window = 0.1 * l * l / nu;
     for &sw in &s.saturations {
-        let params = plan_two_phase(scene, &spec, k, porosity);
-        let g = params.body_acceleration[section.axis];
-        let nu =
-            (fluids[0].viscosity / fluids[0].density).min(fluids[1].viscosity / fluids[1].density);
-        let l = crate::solvers::relperm::section_pore_length(scene);
-        let window = 0.1 * l * l / nu;
         info!("steady state at S_w = {sw}: g = {g:.3e} m/s^2, window {window:.3e} s");
-        let mut solver = FlowSolver::with_phases(scene, params, wetting_first_phases(scene, sw))
+        let phases = wetting_first_phases(scene, sw);
+        let mut solver = FlowSolver::with_phases(scene, params.clone(), phases)
             .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
         let out = run_steady_state(
             &mut solver,
@@ -370,7 +356,7 @@ fn steady_state<const D: usize>(
         all_converged &= out.converged;
         let sat = out.samples.last().unwrap().saturation_0;
         for a in 0..2 {
-            if !(-0.02..=1.02).contains(&out.kr[a]) && fluids[1].viscosity <= fluids[0].viscosity {
+            if kr_out_of_range(out.kr[a], a, &fluids) {
                 warnings.push(format!(
                     "kr of phase {} = {:.3} at S_w = {sw} lies outside [0, 1]",
                     if a == 0 { "wetting" } else { "nonwetting" },
@@ -428,16 +414,21 @@ fn steady_state<const D: usize>(
     }))
 }
 
-/// Warnings for kr outside [0, 1] beyond what viscous coupling explains: the non-wetting kr
-/// may exceed 1 when the wetting films are less viscous (lubrication, VALIDATION T5).
+/// Whether `kr` of phase `a` lies outside [0, 1] beyond what viscous coupling explains: a
+/// phase more viscous than the other may exceed 1 (lubrication by the less viscous films,
+/// VALIDATION T5). 2 % slack for sampling noise.
+fn kr_out_of_range(kr: Real, a: usize, fluids: &[Fluid; 2]) -> bool {
+    let lubricated = fluids[a].viscosity > fluids[1 - a].viscosity;
+    kr < -0.02 || (kr > 1.02 && !lubricated)
+}
+
+/// Warnings for a displacement whose kr, averaged over the second half, is out of range.
 fn kr_warnings(samples: &[TwoPhaseSample], fluids: &[Fluid; 2]) -> Vec<String> {
     let mut out = Vec::new();
     let tail = &samples[samples.len() / 2..];
     for a in 0..2 {
-        let other = 1 - a;
-        let lubricated = fluids[a].viscosity > fluids[other].viscosity;
         let mean = tail.iter().map(|x| x.kr[a]).sum::<Real>() / tail.len().max(1) as Real;
-        if mean < -0.02 || (mean > 1.02 && !lubricated) {
+        if kr_out_of_range(mean, a, fluids) {
             out.push(format!(
                 "phase {a}: mean kr over the second half {mean:.3} lies outside [0, 1]"
             ));
@@ -463,7 +454,7 @@ fn write_csv(
             1.0 - x.saturation_0
         };
         let recovery = initial_resident.map_or(String::new(), |s0| {
-            format!("{:.6}", (s0 - (1.0 - x.saturation_0)) / s0.max(1e-12))
+            format!("{:.6}", recovery_factor(s0, x.saturation_0))
         });
         text.push_str(&format!(
             "{},{:.9e},{:.6},{:.6e},{:.6e},{},{:.6e},{:.6e},{:.3e}\n",
@@ -532,7 +523,7 @@ fn plots(
                 label: "displaced fluid recovered".into(),
                 points: samples
                     .iter()
-                    .map(|x| (x.time, (s0 - (1.0 - x.saturation_0)) / s0.max(1e-12)))
+                    .map(|x| (x.time, recovery_factor(s0, x.saturation_0)))
                     .collect(),
                 style: Style::Line,
             }],
@@ -542,39 +533,20 @@ fn plots(
     Ok(())
 }
 
-fn flatten<const D: usize>(v: &[Vector<D>]) -> Vec<Real> {
-    v.iter().flat_map(|x| x.iter().copied()).collect()
-}
-
-/// Phase of every particle: fluid phases 0/1, solid 2.
-fn all_phases<const D: usize>(scene: &Scene<D>, s: &FlowSolver<D>) -> Vec<u8> {
-    let mut phase = s.phase.clone();
-    phase.resize(scene.particles.len(), 2);
-    phase
+/// Recovery factor of the resident phase: `(S_r,0 - S_r) / S_r,0`, with the resident
+/// saturation `S_r = 1 - saturation_0` (phase 0 invades).
+fn recovery_factor(initial_resident: Real, saturation_0: Real) -> Real {
+    (initial_resident - (1.0 - saturation_0)) / initial_resident.max(1e-12)
 }
 
 fn write_state<const D: usize>(
     path: &Path,
     scene: &Scene<D>,
+    snap: &Snapshot<D>,
     s: &FlowSolver<D>,
 ) -> anyhow::Result<()> {
-    let mut state = scene.clone();
-    state.particles.positions = s.positions.clone();
-    let velocity = flatten(&s.velocity);
-    let phase = all_phases(scene, s);
-    let attrs = [
-        ("step", AttrValue::U64(s.steps as u64)),
-        ("time", AttrValue::F64(s.time)),
-        ("sound_speed_m_s", AttrValue::F64(s.params.sound_speed)),
-    ];
-    let fields = [
-        ("velocity", FieldRef::Vector(&velocity)),
-        ("number_density", FieldRef::Scalar(&s.number_density)),
-        ("pressure", FieldRef::Scalar(&s.pressure)),
-        ("phase", FieldRef::U8(&phase)),
-    ];
-    write_scene_with_fields(path, &state, &attrs, &fields)?;
-    Ok(())
+    let attrs = [("sound_speed_m_s", AttrValue::F64(s.params.sound_speed))];
+    state::write_state(path, scene, snap, &attrs)
 }
 
 /// The `.pvd` time series of the phase field (with --vtk).
@@ -593,7 +565,7 @@ impl Frames {
         }
     }
 
-    fn add<const D: usize>(&mut self, scene: &Scene<D>, s: &FlowSolver<D>) {
+    fn add<const D: usize>(&mut self, s: &FlowSolver<D>) {
         let Some(dir) = &self.dir else { return };
         if self.error.is_some() {
             return;
@@ -601,7 +573,7 @@ impl Frames {
         let name = format!("series/frame_{:05}.vtu", self.entries.len());
         let positions = flatten(&s.positions);
         let velocity = flatten(&s.velocity);
-        let phase = all_phases(scene, s);
+        let phase = all_phases(s);
         let fields = [
             ("phase", FieldRef::U8(&phase)),
             ("velocity", FieldRef::Vector(&velocity)),

@@ -16,7 +16,7 @@ use crate::neighbors::{CellList, NeighborError, NeighborList};
 use crate::physics::density::{continuity_rate, number_density, shifting};
 use crate::physics::eos::LinearEos;
 use crate::physics::momentum::{accelerations, Fields, SinglePhase, TwoPhase};
-use crate::physics::pairforce::{lattice_lambda, lattice_virial, PairProfile, Strengths};
+use crate::physics::pairforce::Calibration;
 use crate::physics::wall::{extrapolate, WallState};
 use crate::physics::{lattice_laplacian_factor, lattice_number_density};
 use crate::scene::Scene;
@@ -69,6 +69,27 @@ pub struct Interface {
 /// 2.6 dx, it is 0.5: films did not flow at all).
 pub const DEFAULT_PAIR_CUTOFF: Real = 5.0;
 
+impl Interface {
+    /// Pair-force profile, strengths and bulk virial on a lattice of spacing `dx`.
+    pub fn calibration(&self, dx: Real, dim: usize) -> Calibration {
+        Calibration::new(
+            self.sigma,
+            self.contact_angle_deg,
+            self.pair_cutoff * dx,
+            dx,
+            dim,
+        )
+    }
+}
+
+/// Mass of fluid particle `i`: by its phase, or phase 0's when there are no phases.
+#[inline(always)]
+fn mass_by_phase(phase: &[u8], phase_mass: [Real; 2], i: usize) -> Real {
+    phase
+        .get(i)
+        .map_or(phase_mass[0], |&p| phase_mass[p as usize])
+}
+
 /// Number density by kernel summation (the seeds' form) or by the continuity equation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -116,8 +137,8 @@ pub struct FlowSolver<const D: usize> {
     pub phase: Vec<u8>,
     /// Mass of a phase-0 and a phase-1 particle (kg).
     pub phase_mass: [Real; 2],
-    /// Pair strengths and profile (two-phase runs).
-    pair: Option<(Strengths, PairProfile)>,
+    /// Pair-force calibration (two-phase runs).
+    pair: Option<Calibration>,
     /// Fluid then wall positions (m).
     pub positions: Vec<Vector<D>>,
     pub n_fluid: usize,
@@ -169,18 +190,14 @@ impl<const D: usize> FlowSolver<D> {
                     scene.particles.n_fluid,
                     "one phase per fluid particle"
                 );
-                let profile = PairProfile::new(ifc.pair_cutoff * scene.spacing, D);
-                let n_eq = scene.spacing.powi(-(D as i32));
-                let lambda = lattice_lambda(&profile, scene.spacing, D);
-                let strengths = Strengths::new(ifc.sigma, ifc.contact_angle_deg, n_eq, lambda);
-                let virial = strengths.s[0][0] * lattice_virial(&profile, scene.spacing, D);
-                background -= virial;
-                ([mass0, ifc.density / n0], Some((strengths, profile)))
+                let cal = ifc.calibration(scene.spacing, D);
+                background -= cal.bulk_virial;
+                ([mass0, ifc.density / n0], Some(cal))
             }
         };
         let eos = LinearEos {
             sound_speed: params.sound_speed,
-            mass: params.density / n0,
+            mass: mass0,
             rest_number_density: n0,
             background,
         };
@@ -233,7 +250,7 @@ impl<const D: usize> FlowSolver<D> {
     }
 
     fn rebuild_neighbors(&mut self) -> Result<(), NeighborError> {
-        let reach = self.pair.map_or(0.0, |(_, p)| p.cutoff);
+        let reach = self.pair.map_or(0.0, |c| c.profile.cutoff);
         let radius = self.kernel.support.max(reach) + self.params.skin;
         let all = CellList::new(&self.positions, &self.domain, radius)?;
         self.fluid_neighbors = NeighborList::from_cells(&all, &self.positions, 0..self.n_fluid);
@@ -286,13 +303,8 @@ impl<const D: usize> FlowSolver<D> {
         let (fv, wv) = self.velocity.split_at_mut(nf);
         let (fp, wp) = self.pressure.split_at_mut(nf);
         let (fnd, wnd) = self.number_density.split_at_mut(nf);
-        let phase = &self.phase;
-        let phase_mass = self.phase_mass;
-        let fluid_mass = |f: usize| {
-            phase
-                .get(f)
-                .map_or(phase_mass[0], |&p| phase_mass[p as usize])
-        };
+        let (phase, phase_mass) = (&self.phase, self.phase_mass);
+        let fluid_mass = |f: usize| mass_by_phase(phase, phase_mass, f);
         extrapolate(
             WallState {
                 pressure: wp,
@@ -320,14 +332,14 @@ impl<const D: usize> FlowSolver<D> {
         let (neighbors, kernel, domain) = (&self.fluid_neighbors, &self.kernel, &self.domain);
         let (lf, g) = (self.laplacian_factor, &self.params.body_acceleration);
         match (&self.pair, &self.params.interface) {
-            (Some((strengths, profile)), Some(ifc)) => {
-                let materials = TwoPhase {
-                    phase: &self.phase,
-                    mass: self.phase_mass,
-                    viscosity: [self.params.viscosity, ifc.viscosity],
-                    strengths: *strengths,
-                    profile: *profile,
-                };
+            (Some(cal), Some(ifc)) => {
+                let materials = TwoPhase::new(
+                    &self.phase,
+                    self.phase_mass,
+                    [self.params.viscosity, ifc.viscosity],
+                    cal.strengths,
+                    cal.profile,
+                );
                 accelerations(
                     &mut self.accel,
                     &fields,
@@ -406,26 +418,7 @@ impl<const D: usize> FlowSolver<D> {
     /// Mass of fluid particle `i` (kg).
     #[inline]
     pub fn mass_of(&self, i: usize) -> Real {
-        self.phase
-            .get(i)
-            .map_or(self.phase_mass[0], |&p| self.phase_mass[p as usize])
-    }
-
-    /// Superficial velocity of one phase over the whole domain (m/s): like
-    /// [`Self::darcy_velocity`], restricted to the particles of `phase`.
-    pub fn phase_darcy_velocity(&self, phase: u8) -> Vector<D> {
-        let sum: Vector<D> = self.velocity[..self.n_fluid]
-            .iter()
-            .zip(&self.phase)
-            .filter(|(_, &p)| p == phase)
-            .map(|(v, _)| *v)
-            .sum();
-        sum * self.spacing.powi(D as i32) / self.domain.volume()
-    }
-
-    /// Pair strengths of a two-phase run.
-    pub fn pair_strengths(&self) -> Option<Strengths> {
-        self.pair.map(|(s, _)| s)
+        mass_by_phase(&self.phase, self.phase_mass, i)
     }
 
     /// Advance one step of length `dt`.
@@ -477,9 +470,21 @@ impl<const D: usize> FlowSolver<D> {
 
     /// Advance to time `t_end`, clipping the last step to land on it.
     pub fn advance_to(&mut self, t_end: Real) -> Result<(), Instability> {
-        while self.time < t_end * (1.0 - 1e-12) {
+        self.advance_capped(t_end, usize::MAX, |_| {})
+    }
+
+    /// Advance to `t_end` or until `max_steps` steps in all, calling `after_step` after each
+    /// step (e.g. to apply a boundary condition on the phases).
+    pub fn advance_capped(
+        &mut self,
+        t_end: Real,
+        max_steps: usize,
+        mut after_step: impl FnMut(&mut Self),
+    ) -> Result<(), Instability> {
+        while self.time < t_end * (1.0 - 1e-12) && self.steps < max_steps {
             let dt = self.stable_dt().min(t_end - self.time);
             self.step(dt)?;
+            after_step(self);
         }
         Ok(())
     }
@@ -602,11 +607,7 @@ impl<const D: usize> FlowSolver<D> {
         let mut samples = vec![self.sample(ctl.axis)];
         on_sample(self, &samples[0]);
         loop {
-            let t_next = self.time + interval;
-            while self.time < t_next * (1.0 - 1e-12) && self.steps < ctl.max_steps {
-                let dt = self.stable_dt().min(t_next - self.time);
-                self.step(dt)?;
-            }
+            self.advance_capped(self.time + interval, ctl.max_steps, |_| {})?;
             self.check()?;
             let s = self.sample(ctl.axis);
             on_sample(self, &s);

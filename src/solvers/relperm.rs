@@ -10,8 +10,7 @@
 //! superficial velocity of phase `a` over the section and `k` the single-phase permeability
 //! of the same section.
 
-use crate::math::{Domain, Real, Vector};
-use crate::physics::pairforce::{lattice_lambda, lattice_virial, PairProfile, Strengths};
+use crate::math::{Real, Vector};
 use crate::scene::Scene;
 use crate::solvers::flow::{
     expected_reynolds, pore_length, DensityMethod, FlowParams, FlowSolver, Instability, Interface,
@@ -120,11 +119,14 @@ pub fn plan_two_phase<const D: usize>(
     let g = spec
         .acceleration
         .unwrap_or(spec.capillary_number * porosity * spec.sigma / (k * f0.density));
-    let profile = PairProfile::new(spec.pair_cutoff * scene.spacing, D);
-    let n = scene.spacing.powi(-(D as i32));
-    let lambda = lattice_lambda(&profile, scene.spacing, D);
-    let strengths = Strengths::new(spec.sigma, spec.contact_angle_deg, n, lambda);
-    let virial = (strengths.s[0][0] * lattice_virial(&profile, scene.spacing, D)).abs();
+    let interface = Interface {
+        density: f1.density,
+        viscosity: f1.viscosity,
+        sigma: spec.sigma,
+        contact_angle_deg: spec.contact_angle_deg,
+        pair_cutoff: spec.pair_cutoff,
+    };
+    let virial = interface.calibration(scene.spacing, D).bulk_virial.abs();
     let delta = 0.01;
     let required = |f: &Fluid| {
         let nu = f.viscosity / f.density;
@@ -164,13 +166,7 @@ pub fn plan_two_phase<const D: usize>(
         density_error_limit: 0.1,
         density_method: DensityMethod::Continuity,
         shifting: 0.0,
-        interface: Some(Interface {
-            density: f1.density,
-            viscosity: f1.viscosity,
-            sigma: spec.sigma,
-            contact_angle_deg: spec.contact_angle_deg,
-            pair_cutoff: spec.pair_cutoff,
-        }),
+        interface: Some(interface),
     }
 }
 
@@ -265,11 +261,10 @@ pub struct DisplacementOutcome {
 /// Inlet reservoir: every fluid particle in the inlet buffer (those the periodic wrap brings
 /// back from the outlet included) becomes invading fluid, so the resident fluid that leaves
 /// through the outlet is produced, not recycled.
-fn refill_inlet<const D: usize>(s: &mut FlowSolver<D>, section: &Section, domain: &Domain<D>) {
-    let lo = domain.min[section.axis];
+fn refill_inlet<const D: usize>(s: &mut FlowSolver<D>, section: &Section) {
+    // Positions are wrapped into the domain, so below the section means in the inlet buffer.
     for i in 0..s.n_fluid {
-        let x = s.positions[i][section.axis];
-        if x < section.lo && x >= lo && s.phase[i] != 0 {
+        if s.positions[i][section.axis] < section.lo {
             s.phase[i] = 0;
         }
     }
@@ -290,18 +285,12 @@ pub fn run_displacement<const D: usize>(
 ) -> Result<DisplacementOutcome, Instability> {
     let per_window = 10;
     let interval = window / per_window as Real;
-    let domain = s.domain;
     let outlet = section.hi - s.spacing * 2.0;
     let mut breakthrough = None;
     let mut samples = vec![sample(s, section, fluids, k)];
     on_sample(s, &samples[0]);
     loop {
-        let t_next = s.time + interval;
-        while s.time < t_next * (1.0 - 1e-12) && s.steps < max_steps {
-            let dt = s.stable_dt().min(t_next - s.time);
-            s.step(dt)?;
-            refill_inlet(s, section, &domain);
-        }
+        s.advance_capped(s.time + interval, max_steps, |s| refill_inlet(s, section))?;
         s.check()?;
         if breakthrough.is_none()
             && (0..s.n_fluid).any(|i| {
@@ -365,43 +354,30 @@ pub fn run_steady_state<const D: usize>(
     let mut samples = vec![sample(s, section, fluids, k)];
     on_sample(s, &samples[0]);
     let mean = |samples: &[TwoPhaseSample], a: usize, r: std::ops::Range<usize>| {
-        samples[r].iter().map(|x| x.flux[a]).sum::<Real>() / per_window as Real
+        let len = r.len() as Real;
+        samples[r].iter().map(|x| x.flux[a]).sum::<Real>() / len
     };
     loop {
-        let t_next = s.time + interval;
-        while s.time < t_next * (1.0 - 1e-12) && s.steps < max_steps {
-            let dt = s.stable_dt().min(t_next - s.time);
-            s.step(dt)?;
-        }
+        s.advance_capped(s.time + interval, max_steps, |_| {})?;
         s.check()?;
         let smp = sample(s, section, fluids, k);
         on_sample(s, &smp);
         samples.push(smp);
         let n = samples.len();
-        let done = s.steps >= max_steps;
-        if n > 2 * per_window || (done && n > per_window) {
-            let now = [0, 1].map(|a| mean(&samples, a, n - per_window..n));
-            let steady = n > 2 * per_window && {
-                let before = [0, 1].map(|a| mean(&samples, a, n - 2 * per_window..n - per_window));
-                let scale = now[0].abs() + now[1].abs();
-                scale > 0.0 && (0..2).all(|a| (now[a] - before[a]).abs() < tolerance * scale)
-            };
-            if steady || done {
-                let g = s.params.body_acceleration[section.axis];
-                return Ok(SteadyStateOutcome {
-                    converged: steady,
-                    flux: now,
-                    kr: relative_permeability(now, fluids, g, k),
-                    samples,
-                });
-            }
-        }
-        if done {
-            let last = samples.last().unwrap().clone();
+        // The last window, or what there is of it when the step cap comes first.
+        let w = per_window.min(n - 1);
+        let now = [0, 1].map(|a| mean(&samples, a, n - w..n));
+        let steady = n > 2 * per_window && {
+            let before = [0, 1].map(|a| mean(&samples, a, n - 2 * w..n - w));
+            let scale = now[0].abs() + now[1].abs();
+            scale > 0.0 && (0..2).all(|a| (now[a] - before[a]).abs() < tolerance * scale)
+        };
+        if steady || s.steps >= max_steps {
+            let g = s.params.body_acceleration[section.axis];
             return Ok(SteadyStateOutcome {
-                converged: false,
-                flux: last.flux,
-                kr: last.kr,
+                converged: steady,
+                flux: now,
+                kr: relative_permeability(now, fluids, g, k),
                 samples,
             });
         }
