@@ -59,6 +59,7 @@ fn slab(length: f64) -> porekit::scene::Scene<3> {
         kernel: Kernel::new(KernelKind::WendlandC2, 1.3, 3),
         flow_axis: 0,
         relax: RelaxParams::default(),
+        solid_reach: 0.0,
     };
     build_scene(
         &Slit {

@@ -112,6 +112,7 @@ fn slit(n: usize) -> Row {
         kernel,
         flow_axis: 0,
         relax: RelaxParams::default(),
+        solid_reach: 0.0,
     };
     let spec = RunSpec {
         density: 1.0,

@@ -14,7 +14,7 @@ use porekit::solvers::relperm::{
 /// ratio `m`; equal densities and drive. Returns (kr_w, kr_nw).
 fn stratified(sw: Real, m: Real) -> (Real, Real) {
     let b = 40.0;
-    let scene = common::slit_scene_2d(b, 1.0, 12.0, KernelKind::WendlandC2, 1.3);
+    let scene = common::two_phase_slit_2d(b, 1.0, 12.0);
     let g = 1e-3;
     // Single-phase permeability of the same scene at the same drive.
     let single = RunSpec {
@@ -152,6 +152,7 @@ fn capillary_imbibition_lucas_washburn() {
         kernel: porekit::kernel::Kernel::new(KernelKind::WendlandC2, 1.3, 2),
         flow_axis: 0,
         relax: RelaxParams::default(),
+        solid_reach: porekit::solvers::flow::DEFAULT_PAIR_CUTOFF,
     };
     let block = PiercedBlock {
         x0,

@@ -3,7 +3,6 @@
 
 mod common;
 
-use porekit::kernel::KernelKind;
 use porekit::math::{Real, Vector};
 use porekit::solvers::flow::{
     DensityMethod, FlowParams, FlowSolver, Interface, DEFAULT_PAIR_CUTOFF,
@@ -115,7 +114,7 @@ fn fit_circle(pts: &[(Real, Real)]) -> (Real, Real, Real) {
 /// wall), `cos theta = -y_c / R`.
 fn sessile_angle(theta: Real) -> Real {
     let (length, height, r0) = (120.0, 36.0, 14.0);
-    let scene = common::slit_scene_2d(height, 1.0, length, KernelKind::WendlandC2, 1.3);
+    let scene = common::two_phase_slit_2d(height, 1.0, length);
     let x0 = 0.5 * length;
     let n = scene.particles.n_fluid;
     let phase: Vec<u8> = scene.particles.positions[..n]
@@ -128,7 +127,7 @@ fn sessile_angle(theta: Real) -> Real {
         ifc.viscosity = 0.5;
     }
     let mut s = FlowSolver::with_phases(&scene, params, phase).unwrap();
-    let t_end = 600.0;
+    let t_end: Real = std::env::var("TEND").map(|t| t.parse().unwrap()).unwrap_or(600.0);
     for k in 1..=6 {
         s.advance_to(t_end * k as Real / 6.0).unwrap();
         s.check().unwrap();
@@ -163,7 +162,8 @@ fn sessile_angle(theta: Real) -> Real {
 #[ignore = "misses the 5 deg tolerance; see the doc comment"]
 fn sessile_contact_angles_2d() {
     let mut worst: Real = 0.0;
-    for theta in [30.0, 50.0, 90.0, 130.0, 150.0] {
+    let list: Vec<Real> = std::env::var("ANGLES").map(|a| a.split(',').map(|x| x.parse().unwrap()).collect()).unwrap_or(vec![30.0, 50.0, 90.0, 130.0, 150.0]);
+    for theta in list {
         worst = worst.max((sessile_angle(theta) - theta).abs());
     }
     assert!(worst <= 5.0, "worst contact-angle error {worst:.1} deg");

@@ -11,7 +11,7 @@ use crate::kernel::Kernel;
 use crate::math::{axis_name, Domain, Real, Vector};
 use crate::neighbors::{CellList, NeighborError};
 use crate::particles::ParticleSet;
-use crate::scene::MeshReport;
+use crate::scene::{MeshReport, Scene};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -24,6 +24,11 @@ pub struct MeshParams<const D: usize> {
     pub kernel: Kernel,
     pub flow_axis: usize,
     pub relax: RelaxParams,
+    /// Solid is kept within this distance of the fluid (m; at least the kernel support). The
+    /// stage default is the pair-force reach, so one scene serves single-phase flow (which
+    /// drops the rest, [`drop_solid_beyond`]) and two-phase runs, whose wall adhesion needs
+    /// solid through the whole pair-force range (VALIDATION T2).
+    pub solid_reach: Real,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -128,15 +133,51 @@ impl<const D: usize> Lattice<D> {
     }
 }
 
+/// Which particles to keep: every fluid particle (the first `n_fluid`) and the solid within
+/// `reach` of some fluid particle.
+fn near_fluid<const D: usize>(
+    positions: &[Vector<D>],
+    n_fluid: usize,
+    domain: &Domain<D>,
+    reach: Real,
+) -> Result<Vec<bool>, NeighborError> {
+    let fluid_cells = CellList::new(&positions[..n_fluid], domain, reach)?;
+    Ok((0..positions.len())
+        .into_par_iter()
+        .map(|i| {
+            let mut near = i < n_fluid;
+            if !near {
+                fluid_cells.for_each_near(&positions[i], |_, _, _| near = true);
+            }
+            near
+        })
+        .collect())
+}
+
+/// Drop the solid particles farther than `reach` from every fluid particle (counted in the
+/// report): single-phase flow needs only the kernel reach of a scene meshed for two-phase runs.
+pub fn drop_solid_beyond<const D: usize>(
+    scene: &mut Scene<D>,
+    reach: Real,
+) -> Result<usize, NeighborError> {
+    let p = &scene.particles;
+    let keep = near_fluid(&p.positions, p.n_fluid, &scene.domain, reach)?;
+    let before = p.len();
+    scene.particles.retain(&keep);
+    let dropped = before - scene.particles.len();
+    scene.report.solid_dropped += dropped;
+    Ok(dropped)
+}
+
 /// Seed, connect, relax and trim the particles of a scene.
 pub fn build_particles<const D: usize>(
     geometry: &dyn LevelSet<D>,
     params: &MeshParams<D>,
 ) -> Result<MeshOutput<D>, MeshError> {
     let dx = params.spacing;
-    let reach = params.kernel.support;
+    let reach = params.kernel.support.max(params.solid_reach);
     let band = params.relax.band * dx;
-    // Solid is seeded to the kernel reach below the relaxed band, plus one layer.
+    // Solid is seeded to the kept reach below the relaxed band, plus one layer.
     let solid_depth = reach + band + dx;
     let pad = (solid_depth / dx).ceil() as usize + 1;
     let mut timings = MeshTimings::default();
@@ -204,19 +245,7 @@ pub fn build_particles<const D: usize>(
     timings.relaxation = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    // Keep solid particles within kernel reach of some fluid particle.
-    let fluid_cells = CellList::new(&positions[..n_fluid], &params.domain, reach)?;
-    let keep: Vec<bool> = (0..positions.len())
-        .into_par_iter()
-        .map(|i| {
-            if i < n_fluid {
-                return true;
-            }
-            let mut near = false;
-            fluid_cells.for_each_near(&positions[i], |_, _, _| near = true);
-            near
-        })
-        .collect();
+    let keep = near_fluid(&positions, n_fluid, &params.domain, reach)?;
     let surface_distance: Vec<Real> = positions.par_iter().map(|x| geometry.distance(x)).collect();
     let normals: Vec<Vector<D>> = positions[n_fluid..]
         .par_iter()

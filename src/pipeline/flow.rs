@@ -3,6 +3,7 @@
 use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, parse_axis, Real};
+use crate::mesh::drop_solid_beyond;
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
@@ -36,7 +37,13 @@ pub fn run(s: &FlowSettings) -> anyhow::Result<()> {
 }
 
 fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
-    let scene = read_scene::<D>(&s.scene)?;
+    let mut scene = read_scene::<D>(&s.scene)?;
+    // Single-phase flow sees the wall only to the kernel reach; the rest of the solid (kept
+    // for two-phase runs) would only cost time.
+    let support = scene.kernel.support_factor() * scene.smoothing_length;
+    let dropped = drop_solid_beyond(&mut scene, support)
+        .with_context(|| format!("{}: trimming the solid", s.scene.display()))?;
+    crate::debug!("{dropped} solid particles beyond the kernel reach are not simulated");
     if scene.particles.n_fluid == 0 {
         bail!("{}: the scene has no fluid particles", s.scene.display());
     }

@@ -1,5 +1,6 @@
 //! `porekit mesh`: image or packing -> level set -> particles -> scene file.
 
+use crate::solvers::flow::DEFAULT_PAIR_CUTOFF;
 use crate::geometry::{edt, packing, smooth_grid, GridLevelSet, LevelSet, SceneGeometry};
 use crate::io::image::{read_image, ImageSource, RawDtype, RawImage};
 use crate::kernel::{Kernel, KernelKind};
@@ -372,6 +373,7 @@ fn finish<const D: usize>(
             tolerance: s.relax_tolerance,
             ..RelaxParams::default()
         },
+        solid_reach: DEFAULT_PAIR_CUTOFF * lay.spacing,
     };
     let input = match &s.input {
         Input::Image { path, .. } | Input::Packing(path) => path.display().to_string(),

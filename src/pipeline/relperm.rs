@@ -7,6 +7,7 @@ use crate::io::vtk::{write_pvd, write_vtu};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Real};
 use crate::pipeline::flow::MILLIDARCY;
+use crate::mesh::drop_solid_beyond;
 use crate::pipeline::state::{self, all_phases, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
@@ -133,6 +134,11 @@ fn single_phase_permeability<const D: usize>(
         viscosity: fluid.viscosity,
         ..RunSpec::default()
     };
+    // As `porekit flow`: the single-phase run needs the solid only to the kernel reach.
+    let mut scene = scene.clone();
+    let support = scene.kernel.support_factor() * scene.smoothing_length;
+    drop_solid_beyond(&mut scene, support)?;
+    let scene = &scene;
     let (params, ctl) = plan_run(scene, &spec, section.axis);
     info!("measuring the single-phase permeability (give --permeability to skip)");
     let mut solver = FlowSolver::new(scene, params.clone())

@@ -20,6 +20,7 @@ pub fn slit_scene_2d(b: Real, dx: Real, length: Real, kernel: KernelKind, ratio:
         kernel: Kernel::new(kernel, ratio * dx, 2),
         flow_axis: 0,
         relax: RelaxParams::default(),
+        solid_reach: 0.0,
     };
     build_scene(
         &Slit {
@@ -37,6 +38,32 @@ pub fn slit_scene_2d(b: Real, dx: Real, length: Real, kernel: KernelKind, ratio:
     .0
 }
 
+/// 2D slit as [`slit_scene_2d`] (Wendland C2, h = 1.3 dx) with solid kept through the
+/// pair-force reach, as `porekit mesh` keeps it for two-phase runs.
+pub fn two_phase_slit_2d(b: Real, dx: Real, length: Real) -> Scene<2> {
+    let domain = Domain::new(
+        Vector::<2>::zeros(),
+        Vector::<2>::new(length, b),
+        [true, false],
+    );
+    let params = MeshParams {
+        domain,
+        spacing: dx,
+        kernel: Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 2),
+        flow_axis: 0,
+        relax: RelaxParams::default(),
+        solid_reach: porekit::solvers::flow::DEFAULT_PAIR_CUTOFF * dx,
+    };
+    let slit = Slit {
+        axis: 1,
+        lo: 0.0,
+        hi: b,
+    };
+    build_scene(&slit, &params, 1.0, None, 0, "slit".into())
+        .unwrap()
+        .0
+}
+
 /// 3D slab of aperture `b` along y (walls outside), periodic along x and z with edge `length`.
 pub fn slit_scene_3d(b: Real, dx: Real, length: Real) -> Scene<3> {
     let domain = Domain::new(
@@ -50,6 +77,7 @@ pub fn slit_scene_3d(b: Real, dx: Real, length: Real) -> Scene<3> {
         kernel: Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 3),
         flow_axis: 0,
         relax: RelaxParams::default(),
+        solid_reach: 0.0,
     };
     build_scene(
         &Slit {
@@ -76,6 +104,7 @@ pub fn fluid_box<const D: usize>(length: Real, dx: Real, ratio: Real) -> Scene<D
         kernel: Kernel::new(KernelKind::WendlandC2, ratio * dx, D),
         flow_axis: 0,
         relax: RelaxParams::default(),
+        solid_reach: 0.0,
     };
     let everywhere = Slit {
         axis: 0,
