@@ -127,7 +127,7 @@ fn sessile_angle(theta: Real) -> Real {
         ifc.viscosity = 0.5;
     }
     let mut s = FlowSolver::with_phases(&scene, params, phase).unwrap();
-    let t_end: Real = std::env::var("TEND").map(|t| t.parse().unwrap()).unwrap_or(600.0);
+    let t_end = 600.0;
     for k in 1..=6 {
         s.advance_to(t_end * k as Real / 6.0).unwrap();
         s.check().unwrap();
@@ -154,16 +154,16 @@ fn sessile_angle(theta: Real) -> Real {
     got
 }
 
-/// Misses VALIDATION T3 (measured 30 -> 48.5, 50 -> 60.0, 90 -> 91.2, 130 -> 123.0 deg after
-/// 600 time units; README "Known limitations"): the angles are pulled towards 90 deg. Likely
-/// cause: the scene keeps solid only to the kernel reach (2.6 spacings) while the pair force
-/// reaches 5, so the wall adhesion that Young's law assumes is partly missing.
+/// Misses VALIDATION T3 after 600 time units (the tolerance is 5 deg): measured 43.5, 55.3,
+/// 91.5, 127.8, 142.4 deg for 30, 50, 90, 130, 150 (README "Two-phase"). Keeping the solid
+/// through the pair-force reach moved them 4-5 deg towards the targets (it was 48.5, 60.0,
+/// 91.2, 123.0); the drops are still spreading (at 2000 time units 30 deg measures 38.8), and a
+/// 30 deg cap only 5 spacings high lies within the pair force's reach of the wall.
 #[test]
 #[ignore = "misses the 5 deg tolerance; see the doc comment"]
 fn sessile_contact_angles_2d() {
     let mut worst: Real = 0.0;
-    let list: Vec<Real> = std::env::var("ANGLES").map(|a| a.split(',').map(|x| x.parse().unwrap()).collect()).unwrap_or(vec![30.0, 50.0, 90.0, 130.0, 150.0]);
-    for theta in list {
+    for theta in [30.0, 50.0, 90.0, 130.0, 150.0] {
         worst = worst.max((sessile_angle(theta) - theta).abs());
     }
     assert!(worst <= 5.0, "worst contact-angle error {worst:.1} deg");

@@ -15,7 +15,7 @@
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::NeighborList;
-use crate::physics::pairforce::{PairProfile, Strengths};
+use crate::physics::pairforce::{FactorTable, Strengths};
 use rayon::prelude::*;
 
 /// Per-particle fields the momentum equation reads, over all particles (fluid then wall).
@@ -79,7 +79,8 @@ pub struct TwoPhase<'a> {
     /// the fluid's), tabulated so the pair loop does no division for it.
     viscosity: [[Real; 3]; 2],
     strengths: Strengths,
-    profile: PairProfile,
+    table: &'a FactorTable,
+    cutoff: Real,
 }
 
 impl<'a> TwoPhase<'a> {
@@ -88,7 +89,8 @@ impl<'a> TwoPhase<'a> {
         mass: [Real; 2],
         viscosity: [Real; 2],
         strengths: Strengths,
-        profile: PairProfile,
+        table: &'a FactorTable,
+        cutoff: Real,
     ) -> Self {
         let [a, b] = viscosity;
         let cross = 2.0 * a * b / (a + b);
@@ -97,7 +99,8 @@ impl<'a> TwoPhase<'a> {
             mass,
             viscosity: [[a, cross, a], [cross, b, b]],
             strengths,
-            profile,
+            table,
+            cutoff,
         }
     }
 
@@ -123,12 +126,12 @@ impl Materials for TwoPhase<'_> {
         if s == 0.0 {
             0.0
         } else {
-            s * self.profile.factor(r2)
+            s * self.table.factor(r2)
         }
     }
     #[inline(always)]
     fn pair_cutoff(&self) -> Real {
-        self.profile.cutoff
+        self.cutoff
     }
 }
 

@@ -67,6 +67,45 @@ impl PairProfile {
     }
 }
 
+/// [`PairProfile::factor`] tabulated uniformly in `r^2` with linear interpolation, so the pair
+/// loop evaluates no exponential (two per pair otherwise).
+#[derive(Clone, Debug)]
+pub struct FactorTable {
+    r2max: Real,
+    per_r2: Real,
+    values: Vec<Real>,
+}
+
+impl FactorTable {
+    /// Intervals of the table: interpolation error below 1e-6 of the force peak.
+    const INTERVALS: usize = 4096;
+
+    pub fn new(profile: &PairProfile) -> Self {
+        let r2max = profile.cutoff * profile.cutoff;
+        let step = r2max / Self::INTERVALS as Real;
+        // The last entry is the value just inside the cutoff (the force is cut, not shifted).
+        let values = (0..=Self::INTERVALS)
+            .map(|k| profile.factor((k as Real * step).min(r2max * (1.0 - 1e-12))))
+            .collect();
+        Self {
+            r2max,
+            per_r2: 1.0 / step,
+            values,
+        }
+    }
+
+    #[inline(always)]
+    pub fn factor(&self, r2: Real) -> Real {
+        if r2 >= self.r2max {
+            return 0.0;
+        }
+        let x = r2 * self.per_r2;
+        let k = x as usize;
+        let t = x - k as Real;
+        self.values[k] + t * (self.values[k + 1] - self.values[k])
+    }
+}
+
 /// `lambda` in `sigma = lambda s n^2` for a free surface of a square/cubic lattice of spacing
 /// `dx` (`n = 1/dx^D`) with this profile: the cleave energy per unit area, sites half a
 /// spacing off the cleave plane. A pair at vertical offset `m dx` is cut by `m` planes per
@@ -148,9 +187,10 @@ impl Strengths {
 
 /// Everything a two-phase run derives from `sigma`, the contact angle and the cutoff on a
 /// lattice of spacing `dx`: the profile, the strengths and the bulk pair virial (Pa, negative).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Calibration {
     pub profile: PairProfile,
+    pub table: FactorTable,
     pub strengths: Strengths,
     pub bulk_virial: Real,
 }
@@ -162,6 +202,7 @@ impl Calibration {
         let strengths = Strengths::new(sigma, theta_deg, n, lattice_lambda(&profile, dx, dim));
         Self {
             profile,
+            table: FactorTable::new(&profile),
             strengths,
             bulk_virial: strengths.s[0][0] * lattice_virial(&profile, dx, dim),
         }
@@ -199,6 +240,20 @@ mod tests {
             assert!(p.factor(0.01) > 0.0 && p.factor(1.5 * 1.5) < 0.0);
             assert_eq!(p.factor(3.5 * 3.5), 0.0);
         }
+    }
+
+    #[test]
+    fn table_matches_the_profile() {
+        let p = PairProfile::new(5.0, 2);
+        let t = FactorTable::new(&p);
+        let peak = p.amplitude;
+        let mut worst: Real = 0.0;
+        for k in 0..10_000 {
+            let r2 = 25.0 * (k as Real + 0.37) / 10_000.0;
+            worst = worst.max((t.factor(r2) - p.factor(r2)).abs());
+        }
+        assert!(worst < 1e-6 * peak, "{worst}");
+        assert_eq!(t.factor(25.0), 0.0);
     }
 
     #[test]

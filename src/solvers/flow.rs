@@ -250,7 +250,7 @@ impl<const D: usize> FlowSolver<D> {
     }
 
     fn rebuild_neighbors(&mut self) -> Result<(), NeighborError> {
-        let reach = self.pair.map_or(0.0, |c| c.profile.cutoff);
+        let reach = self.pair.as_ref().map_or(0.0, |c| c.profile.cutoff);
         let radius = self.kernel.support.max(reach) + self.params.skin;
         let all = CellList::new(&self.positions, &self.domain, radius)?;
         self.fluid_neighbors = NeighborList::from_cells(&all, &self.positions, 0..self.n_fluid);
@@ -338,7 +338,8 @@ impl<const D: usize> FlowSolver<D> {
                     self.phase_mass,
                     [self.params.viscosity, ifc.viscosity],
                     cal.strengths,
-                    cal.profile,
+                    &cal.table,
+                    cal.profile.cutoff,
                 );
                 accelerations(
                     &mut self.accel,
