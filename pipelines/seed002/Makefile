@@ -1,0 +1,41 @@
+# Seed 002's basic model (2D random grain pack 90 x 30 + 3 h buffers = 96 x 30, spacing 0.5,
+# phi ~ 0.62; reduced units: sigma 5.5, wetting fluid rho 1, mu 1; non-wetting rho 0.5, mu 0.5)
+# through porekit relperm: drainage (130 deg) and imbibition (50 deg) at the same drive, and
+# drainage at twice the drive. 50 000 steps each, as the paper's figures show; the runs are
+# not at steady saturation by then (see the README).
+#   make -j3 -C pipelines/seed002      # the three runs in parallel (one thread each), then the table
+#   make -C pipelines/seed002 table    # reprint the table
+ROOT  := $(abspath $(CURDIR)/../..)
+PK    := $(ROOT)/target/release/porekit
+OUT   := $(CURDIR)/out
+STEPS ?= 50000
+# Single-phase permeability of the section (between the buffers), measured by porekit relperm
+# on this scene (reduced units); passed so the three runs do not each measure it again.
+K     ?= 0.21674
+G     ?= 0.5887
+FLUIDS := --sigma 5.5 --wetting-density 1 --wetting-viscosity 1 --nonwetting-density 0.5 --nonwetting-viscosity 0.5
+RUN   = $(PK) --threads 1 relperm $(OUT)/pack.h5 $(FLUIDS) --permeability $(K) --max-steps $(STEPS)
+
+.PHONY: all table clean
+all: $(OUT)/drain/relperm.json $(OUT)/imb/relperm.json $(OUT)/drain2g/relperm.json
+	@$(MAKE) --no-print-directory table
+
+$(PK):
+	cd $(ROOT) && cargo build --release
+
+$(OUT)/pack.h5: $(ROOT)/samples/seed002_relperm.toml | $(PK)
+	mkdir -p $(OUT)
+	$(PK) mesh --packing $< --buffer 6 -o $@
+
+$(OUT)/drain/relperm.json: $(OUT)/pack.h5
+	$(RUN) -o $(OUT)/drain --process drainage --acceleration $(G)
+$(OUT)/imb/relperm.json: $(OUT)/pack.h5
+	$(RUN) -o $(OUT)/imb --process imbibition --acceleration $(G)
+$(OUT)/drain2g/relperm.json: $(OUT)/pack.h5
+	$(RUN) -o $(OUT)/drain2g --process drainage --acceleration $$(python3 -c "print(2*$(G))")
+
+table:
+	@python3 $(CURDIR)/table.py $(OUT)
+
+clean:
+	rm -rf $(OUT)
