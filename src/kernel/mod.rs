@@ -110,6 +110,22 @@ impl KernelKind {
             }
         }
     }
+
+    /// `(df/dq) / q` for `q > 0`: a polynomial for Wendland C2, so the gradient needs no
+    /// division there.
+    #[inline(always)]
+    fn slope_over_q(self, q: Real) -> Real {
+        match self {
+            KernelKind::WendlandC2 => {
+                if q >= 2.0 {
+                    return 0.0;
+                }
+                let t = 1.0 - 0.5 * q;
+                -5.0 * t * t * t
+            }
+            _ => self.shape(q).1 / q,
+        }
+    }
 }
 
 /// A kernel with a fixed smoothing length and dimension.
@@ -147,6 +163,12 @@ impl Kernel {
     #[inline(always)]
     pub fn dw_dr(&self, r: Real) -> Real {
         self.norm * self.inv_h * self.kind.shape(r * self.inv_h).1
+    }
+
+    /// `(dW/dr) / r` (1/m^(d+2)) for `r > 0`: the factor of `x_ij` in `grad_i W_ij`.
+    #[inline(always)]
+    pub fn dw_dr_over_r(&self, r: Real) -> Real {
+        self.norm * self.inv_h * self.inv_h * self.kind.slope_over_q(r * self.inv_h)
     }
 
     /// W(r) and dW/dr together.
@@ -206,6 +228,11 @@ mod tests {
                 assert!(
                     (fd - k.dw_dr(r)).abs() < 1e-6 * (1.0 + fd.abs()),
                     "{kind:?} r={r}"
+                );
+                let over_r = k.dw_dr(r) / r;
+                assert!(
+                    (k.dw_dr_over_r(r) - over_r).abs() < 1e-12 * (1.0 + over_r.abs()),
+                    "{kind:?} r={r}: dW/dr / r"
                 );
             }
             assert_eq!(k.w(k.support * 1.0001), 0.0);

@@ -8,6 +8,9 @@
 use crate::math::{Domain, Real, Vector};
 use rayon::prelude::*;
 
+mod half;
+pub use half::{HalfList, PairSum, Symmetry};
+
 /// Cells per search radius along each axis: cells of half the radius with a 5^D stencil
 /// visit 42 % fewer candidates (in 3D) than radius-sized cells with a 3^D stencil.
 const REACH: usize = 2;
@@ -84,6 +87,11 @@ impl<const D: usize> CellList<D> {
         };
         list.bin(positions);
         Ok(list)
+    }
+
+    /// Binned particles in cell order (cells x fastest, index order within a cell).
+    pub fn cell_order(&self) -> &[u32] {
+        &self.sorted
     }
 
     /// Cell coordinates of a position (clamped into the grid).
@@ -275,6 +283,17 @@ impl NeighborList {
         queries: &[Vector<D>],
         self_offset: Option<usize>,
     ) -> Self {
+        Self::cross_where(cells, queries, |q, j| {
+            self_offset.is_none_or(|o| j != q + o)
+        })
+    }
+
+    /// Neighbours `j` of each query `q` for which `keep(q, j)`.
+    pub fn cross_where<const D: usize>(
+        cells: &CellList<D>,
+        queries: &[Vector<D>],
+        keep: impl Fn(usize, usize) -> bool + Sync,
+    ) -> Self {
         const CHUNK: usize = 2048;
         let chunks: Vec<(Vec<u32>, Vec<u32>)> = queries
             .par_chunks(CHUNK)
@@ -283,10 +302,10 @@ impl NeighborList {
                 let mut counts = Vec::with_capacity(chunk.len());
                 let mut idx = Vec::with_capacity(chunk.len() * 32);
                 for (k, x) in chunk.iter().enumerate() {
-                    let me = self_offset.map(|o| c * CHUNK + k + o);
+                    let q = c * CHUNK + k;
                     let before = idx.len();
                     cells.for_each_near(x, |j, _, _| {
-                        if Some(j) != me {
+                        if keep(q, j) {
                             idx.push(j as u32);
                         }
                     });

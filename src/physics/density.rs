@@ -2,66 +2,61 @@
 
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
-use crate::neighbors::NeighborList;
-use rayon::prelude::*;
+use crate::neighbors::{HalfList, Symmetry};
 
-/// Number density of the query particles `0..out.len()` (1/m^D).
+/// Number density of the fluid particles `0..out.len()` (1/m^D).
 pub fn number_density<const D: usize>(
     out: &mut [Real],
+    scratch: &mut Vec<Real>,
     positions: &[Vector<D>],
-    neighbors: &NeighborList,
+    neighbors: &HalfList,
     kernel: &Kernel,
     domain: &Domain<D>,
 ) {
-    let w0 = kernel.w(0.0);
     let r2max = kernel.support * kernel.support;
-    out.par_iter_mut().enumerate().for_each(|(i, n)| {
-        let xi = positions[i];
-        let mut sum = w0;
-        for &j in neighbors.of(i) {
-            let r2 = domain.min_image(xi - positions[j as usize]).norm_squared();
-            if r2 < r2max {
-                sum += kernel.w(r2.sqrt());
-            }
-        }
-        *n = sum;
-    });
+    let w0 = kernel.w(0.0);
+    let term = |i: usize, j: usize| {
+        let r2 = domain.min_image(positions[i] - positions[j]).norm_squared();
+        (r2 < r2max).then(|| kernel.w(r2.sqrt()))
+    };
+    neighbors.sum_then(scratch, out, Symmetry::Symmetric, term, |_, n| *n += w0);
 }
 
 /// Continuity equation in number-density form: `dn_i/dt = sum_j (v_i - v_j) . grad_i W_ij`,
 /// with wall neighbours at their prescribed (zero) velocity. Unlike summation, it is blind to
 /// how the particles happen to be arranged, so a relaxed, slightly irregular wall layer does
-/// not create spurious pressure. `velocity` covers fluid particles only.
+/// not create spurious pressure. `velocity` covers fluid particles only. Each pair's
+/// `(dW/dr)/r` is left in `kernel_gradients` (0 outside the support), one per list entry,
+/// for the momentum sweep at the same positions.
+#[allow(clippy::too_many_arguments)]
 pub fn continuity_rate<const D: usize>(
     out: &mut [Real],
+    scratch: &mut Vec<Real>,
+    kernel_gradients: &mut Vec<Real>,
     positions: &[Vector<D>],
     velocity: &[Vector<D>],
-    neighbors: &NeighborList,
+    neighbors: &HalfList,
     kernel: &Kernel,
     domain: &Domain<D>,
 ) {
     let r2max = kernel.support * kernel.support;
     let n_fluid = velocity.len();
-    out.par_iter_mut().enumerate().for_each(|(i, rate)| {
-        let xi = positions[i];
-        let vi = velocity[i];
-        let mut sum = 0.0;
-        for &j in neighbors.of(i) {
-            let j = j as usize;
-            let d = domain.min_image(xi - positions[j]);
-            let r2 = d.norm_squared();
-            if r2 < r2max && r2 > 0.0 {
-                let r = r2.sqrt();
-                let vj = if j < n_fluid {
-                    velocity[j]
-                } else {
-                    Vector::<D>::zeros()
-                };
-                sum += (vi - vj).dot(&d) * kernel.dw_dr(r) / r;
-            }
+    let term = |i: usize, j: usize, dw_r: &mut Real| {
+        let d = domain.min_image(positions[i] - positions[j]);
+        let r2 = d.norm_squared();
+        if r2 >= r2max || r2 == 0.0 {
+            return None;
         }
-        *rate = sum;
-    });
+        let dv = if j < n_fluid {
+            velocity[i] - velocity[j]
+        } else {
+            velocity[i]
+        };
+        *dw_r = kernel.dw_dr_over_r(r2.sqrt());
+        Some(dv.dot(&d) * *dw_r)
+    };
+    let sym = Symmetry::Symmetric;
+    neighbors.sum_recorded(scratch, out, sym, kernel_gradients, term, |_, _| {});
 }
 
 /// Particle shifting (Lind et al. 2012, in the Fickian form): `dx_i = -beta h^2 grad C_i`,
@@ -69,10 +64,12 @@ pub fn continuity_rate<const D: usize>(
 /// kernel particle concentration (wall particles included, so walls repel). It keeps the
 /// distribution uniform as particles stream past obstacles; on a perfect lattice it is zero.
 /// Each shift is capped at `max_step` (m).
+#[allow(clippy::too_many_arguments)]
 pub fn shifting<const D: usize>(
     out: &mut [Vector<D>],
+    scratch: &mut Vec<Vector<D>>,
     positions: &[Vector<D>],
-    neighbors: &NeighborList,
+    neighbors: &HalfList,
     kernel: &Kernel,
     domain: &Domain<D>,
     volume: Real,
@@ -80,23 +77,20 @@ pub fn shifting<const D: usize>(
     max_step: Real,
 ) {
     let r2max = kernel.support * kernel.support;
+    let term = |i: usize, j: usize| {
+        let d = domain.min_image(positions[i] - positions[j]);
+        let r2 = d.norm_squared();
+        (r2 < r2max && r2 > 0.0).then(|| kernel.dw_dr_over_r(r2.sqrt()) * d)
+    };
     let scale = beta * kernel.h * kernel.h * volume;
-    out.par_iter_mut().enumerate().for_each(|(i, dx)| {
-        let xi = positions[i];
-        let mut grad = Vector::<D>::zeros();
-        for &j in neighbors.of(i) {
-            let d = domain.min_image(xi - positions[j as usize]);
-            let r2 = d.norm_squared();
-            if r2 < r2max && r2 > 0.0 {
-                let r = r2.sqrt();
-                grad += (kernel.dw_dr(r) / r) * d;
-            }
-        }
-        let mut step = -scale * grad;
+    let cap = |_: usize, dx: &mut Vector<D>| {
+        let step = -scale * *dx;
         let len = step.norm();
-        if len > max_step {
-            step *= max_step / len;
-        }
-        *dx = step;
-    });
+        *dx = if len > max_step {
+            step * (max_step / len)
+        } else {
+            step
+        };
+    };
+    neighbors.sum_then(scratch, out, Symmetry::Antisymmetric, term, cap);
 }

@@ -14,17 +14,35 @@
 
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
-use crate::neighbors::NeighborList;
+use crate::neighbors::{HalfList, Symmetry};
 use crate::physics::pairforce::{FactorTable, Strengths};
-use rayon::prelude::*;
 
 /// Per-particle fields the momentum equation reads, over all particles (fluid then wall).
 pub struct Fields<'a, const D: usize> {
     pub positions: &'a [Vector<D>],
     /// Velocity of fluid particles, then the wall velocities.
     pub velocity: &'a [Vector<D>],
-    pub pressure: &'a [Real],
-    pub number_density: &'a [Real],
+    /// `p / n^2` (Pa m^(2D)).
+    pub pressure_over_n2: &'a [Real],
+    /// `1 / n` (m^D).
+    pub inverse_number_density: &'a [Real],
+}
+
+/// `p / n^2` and `1 / n` of each particle, the per-particle factors of the pair terms
+/// (computed once per particle, so the pair loop does one division, not three).
+pub fn pair_factors(
+    pressure: &[Real],
+    number_density: &[Real],
+    pressure_over_n2: &mut Vec<Real>,
+    inverse_number_density: &mut Vec<Real>,
+) {
+    pressure_over_n2.clear();
+    inverse_number_density.clear();
+    for (p, n) in pressure.iter().zip(number_density) {
+        let inv = 1.0 / n;
+        pressure_over_n2.push(p * inv * inv);
+        inverse_number_density.push(inv);
+    }
 }
 
 /// What the particles are made of: mass and viscosity of each fluid particle and, in
@@ -135,12 +153,17 @@ impl Materials for TwoPhase<'_> {
     }
 }
 
-/// Acceleration of each fluid particle `0..accel.len()` (m/s^2).
+/// Acceleration of each fluid particle `0..accel.len()` (m/s^2). `kernel_gradients`, when
+/// given, holds each pair's `(dW/dr)/r` at the current positions (from the continuity sweep),
+/// so it is not evaluated again.
+#[allow(clippy::too_many_arguments)]
 pub fn accelerations<const D: usize, M: Materials>(
     accel: &mut [Vector<D>],
+    scratch: &mut Vec<Vector<D>>,
+    kernel_gradients: Option<&[Real]>,
     f: &Fields<'_, D>,
     materials: &M,
-    neighbors: &NeighborList,
+    neighbors: &HalfList,
     kernel: &Kernel,
     domain: &Domain<D>,
     laplacian_factor: Real,
@@ -151,35 +174,37 @@ pub fn accelerations<const D: usize, M: Materials>(
     // particles sample its repulsive core, not by the kernel).
     let reach2 = support2.max(materials.pair_cutoff().powi(2));
     let eta2 = 0.01 * kernel.h * kernel.h;
-    accel.par_iter_mut().enumerate().for_each(|(i, a)| {
-        let xi = f.positions[i];
-        let vi = f.velocity[i];
-        let ni = f.number_density[i];
-        let pi_n2 = f.pressure[i] / (ni * ni);
-        let mut sum = Vector::<D>::zeros();
-        for &j in neighbors.of(i) {
-            let j = j as usize;
-            let d = domain.min_image(xi - f.positions[j]);
-            let r2 = d.norm_squared();
-            if r2 >= reach2 || r2 == 0.0 {
-                continue;
-            }
-            let mut radial = 0.0;
-            if M::PAIR_FORCES {
-                radial += materials.pair_factor(i, j, r2);
-                if r2 >= support2 {
-                    sum += radial * d;
-                    continue;
-                }
-            }
-            let r = r2.sqrt();
-            let dw = kernel.dw_dr(r);
-            let nj = f.number_density[j];
-            let mu_ij = materials.pair_viscosity(i, j);
-            radial -= (pi_n2 + f.pressure[j] / (nj * nj)) * dw / r;
-            let visc = 2.0 * mu_ij / laplacian_factor * r * dw / (ni * nj * (r2 + eta2));
-            sum += radial * d + visc * (vi - f.velocity[j]);
+    let visc_scale = 2.0 / laplacian_factor;
+    // Force on i from j; every term is antisymmetric in the pair.
+    let term = |i: usize, j: usize, known_dw_r: Option<Real>| {
+        if !M::PAIR_FORCES && known_dw_r == Some(0.0) {
+            return None;
         }
-        *a = sum / materials.mass(i) + body_acceleration;
-    });
+        let d = domain.min_image(f.positions[i] - f.positions[j]);
+        let r2 = d.norm_squared();
+        if r2 >= reach2 || r2 == 0.0 {
+            return None;
+        }
+        let mut radial = 0.0;
+        if M::PAIR_FORCES {
+            radial += materials.pair_factor(i, j, r2);
+            if r2 >= support2 {
+                return Some(radial * d);
+            }
+        }
+        let dw_r = known_dw_r.unwrap_or_else(|| kernel.dw_dr_over_r(r2.sqrt()));
+        radial -= (f.pressure_over_n2[i] + f.pressure_over_n2[j]) * dw_r;
+        let inv_nn = f.inverse_number_density[i] * f.inverse_number_density[j];
+        let visc = visc_scale * materials.pair_viscosity(i, j) * r2 * dw_r * inv_nn / (r2 + eta2);
+        Some(radial * d + visc * (f.velocity[i] - f.velocity[j]))
+    };
+    let finish = |i: usize, a: &mut Vector<D>| *a = *a / materials.mass(i) + body_acceleration;
+    let anti = Symmetry::Antisymmetric;
+    match kernel_gradients {
+        Some(g) => {
+            let term = |i, j, &dw_r: &Real| term(i, j, Some(dw_r));
+            neighbors.sum_replayed(scratch, accel, anti, g, term, finish)
+        }
+        None => neighbors.sum_then(scratch, accel, anti, |i, j| term(i, j, None), finish),
+    }
 }

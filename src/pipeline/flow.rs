@@ -281,14 +281,15 @@ fn write_flow_vtu<const D: usize>(
     scene: &Scene<D>,
     solver: &FlowSolver<D>,
 ) -> anyhow::Result<()> {
-    let positions = flatten(&solver.positions);
-    let velocity = flatten(&solver.velocity);
+    let snap = state::Snapshot::of(solver);
+    let positions = flatten(&snap.positions);
+    let velocity = flatten(&snap.velocity);
     let kind = scene.particles.kinds();
     let fields = [
         ("kind", FieldRef::U8(&kind)),
         ("velocity", FieldRef::Vector(&velocity)),
-        ("pressure", FieldRef::Scalar(&solver.pressure)),
-        ("number_density", FieldRef::Scalar(&solver.number_density)),
+        ("pressure", FieldRef::Scalar(&snap.pressure)),
+        ("number_density", FieldRef::Scalar(&snap.number_density)),
     ];
     crate::io::vtk::write_vtu(path, D, &positions, &fields)?;
     info!("wrote {}", path.display());

@@ -8,7 +8,7 @@ use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Real};
 use crate::mesh::drop_solid_beyond;
 use crate::pipeline::flow::MILLIDARCY;
-use crate::pipeline::state::{self, all_phases, flatten, Snapshot};
+use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
 use crate::solvers::flow::{plan_run, FlowSolver, RunSpec};
@@ -577,13 +577,13 @@ impl Frames {
             return;
         }
         let name = format!("series/frame_{:05}.vtu", self.entries.len());
-        let positions = flatten(&s.positions);
-        let velocity = flatten(&s.velocity);
-        let phase = all_phases(s);
+        let snap = Snapshot::of(s);
+        let positions = flatten(&snap.positions);
+        let velocity = flatten(&snap.velocity);
         let fields = [
-            ("phase", FieldRef::U8(&phase)),
+            ("phase", FieldRef::U8(&snap.phase)),
             ("velocity", FieldRef::Vector(&velocity)),
-            ("pressure", FieldRef::Scalar(&s.pressure)),
+            ("pressure", FieldRef::Scalar(&snap.pressure)),
         ];
         let result = std::fs::create_dir_all(dir.join("series"))
             .map_err(anyhow::Error::from)

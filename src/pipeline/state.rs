@@ -28,18 +28,18 @@ impl<const D: usize> Snapshot<D> {
         Self {
             step: s.steps,
             time: s.time,
-            positions: s.positions.clone(),
-            velocity: s.velocity.clone(),
-            number_density: s.number_density.clone(),
-            pressure: s.pressure.clone(),
+            positions: s.in_scene_order(&s.positions),
+            velocity: s.in_scene_order(&s.velocity),
+            number_density: s.in_scene_order(&s.number_density),
+            pressure: s.in_scene_order(&s.pressure),
             phase: all_phases(s),
         }
     }
 }
 
-/// Phase of every particle of a solver (see [`Snapshot::phase`]).
+/// Phase of every particle of a solver (see [`Snapshot::phase`]), in the scene's order.
 pub fn all_phases<const D: usize>(s: &FlowSolver<D>) -> Vec<u8> {
-    let mut phase = s.phase.clone();
+    let mut phase = s.in_scene_order(&s.phase);
     phase.resize(s.n_fluid, 0);
     phase.resize(s.positions.len(), SOLID_PHASE);
     phase

@@ -4,7 +4,9 @@
 //! number density, EOS pressure, wall extrapolation and accelerations at the new positions,
 //! `v += dt/2 a`. Wall particles are frozen; the only work on them is the extrapolation.
 //! Neighbour lists (radius = support + skin) are rebuilt only after the fastest particle
-//! could have moved half the skin.
+//! could have moved half the skin. Each fluid pair is listed once (`neighbors::HalfList`);
+//! at each rebuild the fluid particles are renumbered in cell order, so neighbours sit close
+//! in memory. [`FlowSolver::fluid_id`] maps the current numbering to the scene's.
 //!
 //! Two-phase runs (`FlowParams::interface`) use the same step with a phase per fluid particle,
 //! per-phase mass and viscosity and the pairwise force (`physics::pairforce`); single-phase
@@ -12,10 +14,10 @@
 
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
-use crate::neighbors::{CellList, NeighborError, NeighborList};
+use crate::neighbors::{CellList, HalfList, NeighborError, NeighborList};
 use crate::physics::density::{continuity_rate, number_density, shifting};
 use crate::physics::eos::LinearEos;
-use crate::physics::momentum::{accelerations, Fields, SinglePhase, TwoPhase};
+use crate::physics::momentum::{accelerations, pair_factors, Fields, SinglePhase, TwoPhase};
 use crate::physics::pairforce::Calibration;
 use crate::physics::wall::{extrapolate, WallState};
 use crate::physics::{lattice_laplacian_factor, lattice_number_density};
@@ -151,8 +153,18 @@ pub struct FlowSolver<const D: usize> {
     accel: Vec<Vector<D>>,
     density_rate: Vec<Real>,
     shift: Vec<Vector<D>>,
-    fluid_neighbors: NeighborList,
+    /// Scene index of each fluid particle (they are renumbered in cell order at rebuilds).
+    fluid_id: Vec<u32>,
+    /// Fluid pairs once each, with the wall neighbours of each fluid particle.
+    pairs: HalfList,
+    /// Fluid neighbours of each wall particle.
     wall_neighbors: NeighborList,
+    scalar_scratch: Vec<Real>,
+    vector_scratch: Vec<Vector<D>>,
+    /// `(dW/dr)/r` of each listed pair from the last continuity sweep.
+    kernel_gradients: Vec<Real>,
+    /// `p / n^2` and `1 / n` of every particle at the last force evaluation.
+    pair_factors: (Vec<Real>, Vec<Real>),
     /// Distance the fastest particle may have covered since the last neighbour build (m).
     travelled: Real,
     pub time: Real,
@@ -233,8 +245,13 @@ impl<const D: usize> FlowSolver<D> {
             } else {
                 Vec::new()
             },
-            fluid_neighbors: NeighborList::default(),
+            fluid_id: (0..p.n_fluid as u32).collect(),
+            pairs: HalfList::default(),
             wall_neighbors: NeighborList::default(),
+            scalar_scratch: Vec::new(),
+            vector_scratch: Vec::new(),
+            kernel_gradients: Vec::new(),
+            pair_factors: (Vec::new(), Vec::new()),
             travelled: 0.0,
             time: 0.0,
             steps: 0,
@@ -245,30 +262,73 @@ impl<const D: usize> FlowSolver<D> {
         if solver.params.density_method == DensityMethod::Summation {
             solver.sum_number_density();
         }
-        solver.compute_accelerations();
+        solver.compute_accelerations(false);
         Ok(solver)
     }
 
     fn rebuild_neighbors(&mut self) -> Result<(), NeighborError> {
         let reach = self.pair.as_ref().map_or(0.0, |c| c.profile.cutoff);
         let radius = self.kernel.support.max(reach) + self.params.skin;
+        let nf = self.n_fluid;
+        let order = CellList::new(&self.positions[..nf], &self.domain, radius)?
+            .cell_order()
+            .to_vec();
+        self.renumber_fluid(&order);
+        let fluid_cells = CellList::new(&self.positions[..nf], &self.domain, radius)?;
         let all = CellList::new(&self.positions, &self.domain, radius)?;
-        self.fluid_neighbors = NeighborList::from_cells(&all, &self.positions, 0..self.n_fluid);
-        let fluid = &self.positions[..self.n_fluid];
-        let fluid_cells = CellList::new(fluid, &self.domain, radius)?;
-        self.wall_neighbors =
-            NeighborList::cross(&fluid_cells, &self.positions[self.n_fluid..], None);
+        self.pairs = HalfList::from_cells(&all, &self.positions, nf);
+        self.wall_neighbors = NeighborList::cross(&fluid_cells, &self.positions[nf..], None);
         self.travelled = 0.0;
         self.neighbor_builds += 1;
         Ok(())
+    }
+
+    /// Renumber the fluid particles: new particle `k` is old particle `order[k]`.
+    fn renumber_fluid(&mut self, order: &[u32]) {
+        fn permute<T: Copy>(v: &mut [T], order: &[u32]) {
+            if v.is_empty() {
+                return;
+            }
+            let old = v[..order.len()].to_vec();
+            for (x, &o) in v.iter_mut().zip(order) {
+                *x = old[o as usize];
+            }
+        }
+        permute(&mut self.positions, order);
+        permute(&mut self.velocity, order);
+        permute(&mut self.number_density, order);
+        permute(&mut self.pressure, order);
+        permute(&mut self.accel, order);
+        permute(&mut self.density_rate, order);
+        permute(&mut self.shift, order);
+        permute(&mut self.phase, order);
+        permute(&mut self.fluid_id, order);
+    }
+
+    /// Scene index of each fluid particle.
+    pub fn fluid_id(&self) -> &[u32] {
+        &self.fluid_id
+    }
+
+    /// A per-particle field (fluid then wall, or fluid only) in the scene's order.
+    pub fn in_scene_order<T: Copy>(&self, field: &[T]) -> Vec<T> {
+        let mut out = field.to_vec();
+        if field.is_empty() {
+            return out;
+        }
+        for (k, &id) in self.fluid_id.iter().enumerate() {
+            out[id as usize] = field[k];
+        }
+        out
     }
 
     fn sum_number_density(&mut self) {
         let nf = self.n_fluid;
         number_density(
             &mut self.number_density[..nf],
+            &mut self.scalar_scratch,
             &self.positions,
-            &self.fluid_neighbors,
+            &self.pairs,
             &self.kernel,
             &self.domain,
         );
@@ -279,9 +339,11 @@ impl<const D: usize> FlowSolver<D> {
         let nf = self.n_fluid;
         continuity_rate(
             &mut self.density_rate,
+            &mut self.scalar_scratch,
+            &mut self.kernel_gradients,
             &self.positions,
             &self.velocity[..nf],
-            &self.fluid_neighbors,
+            &self.pairs,
             &self.kernel,
             &self.domain,
         );
@@ -290,8 +352,9 @@ impl<const D: usize> FlowSolver<D> {
         }
     }
 
-    /// Pressure, wall extrapolation and fluid accelerations at the current state.
-    fn compute_accelerations(&mut self) {
+    /// Pressure, wall extrapolation and fluid accelerations at the current state; with
+    /// `reuse_gradients`, the kernel gradients of the continuity sweep at these positions.
+    fn compute_accelerations(&mut self, reuse_gradients: bool) {
         let nf = self.n_fluid;
         let eos = self.eos;
         for (p, &n) in self.pressure[..nf]
@@ -323,13 +386,17 @@ impl<const D: usize> FlowSolver<D> {
             &eos,
             &self.params.body_acceleration,
         );
+        let (p_n2, inv_n) = &mut self.pair_factors;
+        pair_factors(&self.pressure, &self.number_density, p_n2, inv_n);
         let fields = Fields {
             positions: &self.positions,
             velocity: &self.velocity,
-            pressure: &self.pressure,
-            number_density: &self.number_density,
+            pressure_over_n2: p_n2,
+            inverse_number_density: inv_n,
         };
-        let (neighbors, kernel, domain) = (&self.fluid_neighbors, &self.kernel, &self.domain);
+        let (neighbors, kernel, domain) = (&self.pairs, &self.kernel, &self.domain);
+        let scratch = &mut self.vector_scratch;
+        let gradients = reuse_gradients.then_some(self.kernel_gradients.as_slice());
         let (lf, g) = (self.laplacian_factor, &self.params.body_acceleration);
         match (&self.pair, &self.params.interface) {
             (Some(cal), Some(ifc)) => {
@@ -343,6 +410,8 @@ impl<const D: usize> FlowSolver<D> {
                 );
                 accelerations(
                     &mut self.accel,
+                    scratch,
+                    gradients,
                     &fields,
                     &materials,
                     neighbors,
@@ -359,6 +428,8 @@ impl<const D: usize> FlowSolver<D> {
                 };
                 accelerations(
                     &mut self.accel,
+                    scratch,
+                    gradients,
                     &fields,
                     &materials,
                     neighbors,
@@ -438,8 +509,9 @@ impl<const D: usize> FlowSolver<D> {
             let max_step = 0.01 * self.kernel.h;
             shifting(
                 &mut self.shift,
+                &mut self.vector_scratch,
                 &self.positions,
-                &self.fluid_neighbors,
+                &self.pairs,
                 &self.kernel,
                 &self.domain,
                 self.spacing.powi(D as i32),
@@ -456,11 +528,17 @@ impl<const D: usize> FlowSolver<D> {
         if 2.0 * self.travelled > self.params.skin {
             self.rebuild_neighbors()?;
         }
-        match self.params.density_method {
-            DensityMethod::Summation => self.sum_number_density(),
-            DensityMethod::Continuity => self.integrate_number_density(dt),
-        }
-        self.compute_accelerations();
+        let reuse_gradients = match self.params.density_method {
+            DensityMethod::Summation => {
+                self.sum_number_density();
+                false
+            }
+            DensityMethod::Continuity => {
+                self.integrate_number_density(dt);
+                true
+            }
+        };
+        self.compute_accelerations(reuse_gradients);
         for i in 0..nf {
             self.velocity[i] += half * self.accel[i];
         }

@@ -1,0 +1,79 @@
+//! Flow-step throughput on a body-force slit (fluid particle-steps per second), for the cost
+//! per step against particle count and for profiling.
+//!
+//! `cargo run --release --example throughput -- DIM LENGTH APERTURE STEPS [ACCELERATION]`
+//! (spacing 1, rho 1, nu 0.25, g 1e-4 by default)
+//! (2D: LENGTH x APERTURE spacings; 3D: LENGTH x APERTURE x LENGTH, walls across the aperture).
+
+use porekit::geometry::primitives::Slit;
+use porekit::kernel::{Kernel, KernelKind};
+use porekit::math::{Domain, Real, Vector};
+use porekit::mesh::{build_scene, MeshParams, RelaxParams};
+use porekit::solvers::flow::{plan_run, FlowSolver, RunSpec};
+use std::time::Instant;
+
+fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real) {
+    let mut max = Vector::<D>::repeat(length);
+    max[1] = aperture;
+    let mut periodic = [true; D];
+    periodic[1] = false;
+    let domain = Domain::new(Vector::<D>::zeros(), max, periodic);
+    let params = MeshParams {
+        domain,
+        spacing: 1.0,
+        kernel: Kernel::new(KernelKind::WendlandC2, 1.3, D),
+        flow_axis: 0,
+        relax: RelaxParams::default(),
+        solid_reach: 0.0,
+    };
+    let slit = Slit {
+        axis: 1,
+        lo: 0.0,
+        hi: aperture,
+    };
+    let (scene, _) = build_scene(&slit, &params, 1.0, None, 0, String::new()).unwrap();
+    let spec = RunSpec {
+        density: 1.0,
+        viscosity: 0.25,
+        acceleration: Some(g),
+        ..RunSpec::default()
+    };
+    let (params, _) = plan_run(&scene, &spec, 0);
+    let mut solver = FlowSolver::new(&scene, params).unwrap();
+    let dt = solver.stable_dt();
+    let start = Instant::now();
+    for _ in 0..steps {
+        solver.step(dt).unwrap();
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let nf = scene.particles.n_fluid;
+    println!(
+        "dim {D} fluid {nf} wall {} steps {steps} builds {} seconds {seconds:.3} \
+         us/step {:.1} fluid-ps/s {:.3e}",
+        scene.particles.len() - nf,
+        solver.neighbor_builds,
+        1e6 * seconds / steps as Real,
+        (nf * steps) as Real / seconds
+    );
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.len() < 4 {
+        eprintln!("usage: throughput DIM LENGTH APERTURE STEPS [ACCELERATION]");
+        std::process::exit(1);
+    }
+    let length: Real = args[1].parse().expect("LENGTH");
+    let aperture: Real = args[2].parse().expect("APERTURE");
+    let steps: usize = args[3].parse().expect("STEPS");
+    let g: Real = args
+        .get(4)
+        .map_or(1e-4, |a| a.parse().expect("ACCELERATION"));
+    // On a pool worker, as `porekit` runs its commands.
+    let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
+    pool.install(|| match args[0].as_str() {
+        "2" => run::<2>(length, aperture, steps, g),
+        "3" => run::<3>(length, aperture, steps, g),
+        d => panic!("DIM must be 2 or 3, not {d}"),
+    })
+}
