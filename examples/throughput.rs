@@ -55,6 +55,7 @@ fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real) {
         1e6 * seconds / steps as Real,
         (nf * steps) as Real / seconds
     );
+    println!("  seconds by part: {:?}", solver.timings);
 }
 
 fn main() {

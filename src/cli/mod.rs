@@ -104,12 +104,17 @@ pub fn run() -> anyhow::Result<()> {
     } else {
         1
     });
-    if let Some(n) = cli.threads {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()?;
-    }
-    match cli.command {
+    // The command runs on a worker of its own pool (0 threads: RAYON_NUM_THREADS, else one
+    // per core), so the many short parallel loops of a time step start without waking a
+    // sleeping main thread each time.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(cli.threads.unwrap_or(0))
+        .build()?;
+    pool.install(|| dispatch(cli.command))
+}
+
+fn dispatch(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Mesh(args) => crate::pipeline::mesh::run(&args.resolve()?),
         Command::Flow(cmd) => {
             let mut args = cmd.args.clone();

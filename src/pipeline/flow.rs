@@ -227,6 +227,7 @@ fn run_axis<const D: usize>(
         "particles_solid": scene.particles.n_solid(),
         "particles_solid_dropped": scene.report.solid_dropped,
         "neighbor_builds": solver.neighbor_builds,
+        "step_seconds": solver.timings,
         "density_kg_m3": params.density,
         "viscosity_pa_s": mu,
         "body_acceleration_m_s2": g,

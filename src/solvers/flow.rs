@@ -22,6 +22,7 @@ use crate::physics::pairforce::Calibration;
 use crate::physics::wall::{extrapolate, WallState};
 use crate::physics::{lattice_laplacian_factor, lattice_number_density};
 use crate::scene::Scene;
+use std::time::Instant;
 
 /// Physical and numerical parameters of a flow run (SI).
 #[derive(Clone, Debug)]
@@ -127,6 +128,32 @@ pub enum Instability {
     Neighbor(#[from] NeighborError),
 }
 
+/// Wall-clock seconds spent in each part of the steps so far.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct StepTimings {
+    /// Neighbour-list rebuilds (with the renumbering).
+    pub neighbors: Real,
+    /// Number density (continuity or summation sweep) and shifting.
+    pub density: Real,
+    /// Pressure and the wall extrapolation.
+    pub walls: Real,
+    /// The momentum sweep (pressure, viscous and pair forces).
+    pub forces: Real,
+    /// Kicks and drifts.
+    pub integration: Real,
+}
+
+/// Adds the time since the last lap to a counter.
+struct Lap(Instant);
+
+impl Lap {
+    fn lap(&mut self, counter: &mut Real) {
+        let now = Instant::now();
+        *counter += (now - self.0).as_secs_f64();
+        self.0 = now;
+    }
+}
+
 /// The state of a flow run and the work arrays of its steps.
 pub struct FlowSolver<const D: usize> {
     pub params: FlowParams<D>,
@@ -170,6 +197,7 @@ pub struct FlowSolver<const D: usize> {
     pub time: Real,
     pub steps: usize,
     pub neighbor_builds: usize,
+    pub timings: StepTimings,
 }
 
 impl<const D: usize> FlowSolver<D> {
@@ -256,6 +284,7 @@ impl<const D: usize> FlowSolver<D> {
             time: 0.0,
             steps: 0,
             neighbor_builds: 0,
+            timings: StepTimings::default(),
             params,
         };
         solver.rebuild_neighbors()?;
@@ -355,6 +384,7 @@ impl<const D: usize> FlowSolver<D> {
     /// Pressure, wall extrapolation and fluid accelerations at the current state; with
     /// `reuse_gradients`, the kernel gradients of the continuity sweep at these positions.
     fn compute_accelerations(&mut self, reuse_gradients: bool) {
+        let start = Instant::now();
         let nf = self.n_fluid;
         let eos = self.eos;
         for (p, &n) in self.pressure[..nf]
@@ -386,6 +416,8 @@ impl<const D: usize> FlowSolver<D> {
             &eos,
             &self.params.body_acceleration,
         );
+        self.timings.walls += start.elapsed().as_secs_f64();
+        let start = Instant::now();
         let (p_n2, inv_n) = &mut self.pair_factors;
         pair_factors(&self.pressure, &self.number_density, p_n2, inv_n);
         let fields = Fields {
@@ -440,6 +472,7 @@ impl<const D: usize> FlowSolver<D> {
                 );
             }
         }
+        self.timings.forces += start.elapsed().as_secs_f64();
     }
 
     /// Largest fluid speed (m/s).
@@ -495,6 +528,7 @@ impl<const D: usize> FlowSolver<D> {
 
     /// Advance one step of length `dt`.
     pub fn step(&mut self, dt: Real) -> Result<(), Instability> {
+        let mut clock = Lap(Instant::now());
         let nf = self.n_fluid;
         let half = 0.5 * dt;
         let mut vmax2: Real = 0.0;
@@ -505,6 +539,7 @@ impl<const D: usize> FlowSolver<D> {
             self.positions[i] = self.domain.wrap(self.positions[i] + dt * v);
         }
         self.travelled += vmax2.sqrt() * dt;
+        clock.lap(&mut self.timings.integration);
         if self.params.shifting > 0.0 {
             let max_step = 0.01 * self.kernel.h;
             shifting(
@@ -525,9 +560,11 @@ impl<const D: usize> FlowSolver<D> {
             }
             self.travelled += smax.sqrt();
         }
+        clock.lap(&mut self.timings.density);
         if 2.0 * self.travelled > self.params.skin {
             self.rebuild_neighbors()?;
         }
+        clock.lap(&mut self.timings.neighbors);
         let reuse_gradients = match self.params.density_method {
             DensityMethod::Summation => {
                 self.sum_number_density();
@@ -538,10 +575,13 @@ impl<const D: usize> FlowSolver<D> {
                 true
             }
         };
+        clock.lap(&mut self.timings.density);
         self.compute_accelerations(reuse_gradients);
+        clock = Lap(Instant::now());
         for i in 0..nf {
             self.velocity[i] += half * self.accel[i];
         }
+        clock.lap(&mut self.timings.integration);
         self.time += dt;
         self.steps += 1;
         Ok(())
