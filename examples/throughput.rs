@@ -41,6 +41,8 @@ fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real) {
     let (params, _) = plan_run(&scene, &spec, 0);
     let mut solver = FlowSolver::new(&scene, params).unwrap();
     let dt = solver.stable_dt();
+    // One step first, so the timing leaves out the first touch of the work arrays.
+    solver.step(dt).unwrap();
     let start = Instant::now();
     for _ in 0..steps {
         solver.step(dt).unwrap();
@@ -55,7 +57,10 @@ fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real) {
         1e6 * seconds / steps as Real,
         (nf * steps) as Real / seconds
     );
-    println!("  seconds by part: {:?}", solver.timings);
+    println!(
+        "  seconds by part (with the warm-up step): {:?}",
+        solver.timings
+    );
 }
 
 fn main() {

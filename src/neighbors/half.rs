@@ -90,7 +90,19 @@ impl HalfList {
         positions: &[Vector<D>],
         n_fluid: usize,
     ) -> Self {
-        let list = NeighborList::cross_where(cells, &positions[..n_fluid], |i, j| j > i);
+        Self::shell(cells, positions, n_fluid, 0.0)
+    }
+
+    /// [`HalfList::from_cells`] without the pairs closer than `inner`.
+    pub fn shell<const D: usize>(
+        cells: &CellList<D>,
+        positions: &[Vector<D>],
+        n_fluid: usize,
+        inner: Real,
+    ) -> Self {
+        let inner2 = inner * inner;
+        let keep = |i, j, r2| j > i && r2 >= inner2;
+        let list = NeighborList::cross_where(cells, &positions[..n_fluid], keep);
         Self::new(list, n_fluid)
     }
 
@@ -175,9 +187,10 @@ impl HalfList {
         );
     }
 
-    /// [`HalfList::sum_then`] that also lets `term` write one record per list entry
-    /// (`records[e]` for the pair at `list.indices[e]`), for a later sweep over the same
-    /// pairs to reuse ([`HalfList::sum_replayed`]).
+    /// [`HalfList::sum_then`] that also has `term` write one record per list entry
+    /// (`records[e]` for the pair at `list.indices[e]`; `term` must write every record, as
+    /// they keep old values otherwise), for a later sweep over the same pairs to reuse
+    /// ([`HalfList::sum_replayed`]).
     pub fn sum_recorded<T: PairSum, E: Send + Default + Clone>(
         &self,
         scratch: &mut Vec<T>,
@@ -187,7 +200,6 @@ impl HalfList {
         term: impl Fn(usize, usize, &mut E) -> Option<T> + Sync,
         finish: impl Fn(usize, &mut T) + Sync,
     ) {
-        records.clear();
         records.resize(self.list.indices.len(), E::default());
         let term = |i, j, _, record: &mut E| term(i, j, record);
         self.sweep(scratch, out, symmetry, records, term, finish);
@@ -227,7 +239,7 @@ impl HalfList {
         finish: impl Fn(usize, &mut T) + Sync,
     ) {
         assert_eq!(out.len(), self.n_fluid, "one sum per fluid particle");
-        scratch.clear();
+        // Each block clears its own buffer, in parallel.
         scratch.resize(self.buffer_len, T::zero());
         let mut buffers: Vec<(&mut [T], &mut [E])> = Vec::with_capacity(self.blocks.len());
         let (mut rest, mut rest_entries) = (scratch.as_mut_slice(), entries);
@@ -244,6 +256,7 @@ impl HalfList {
             .par_iter_mut()
             .zip(&self.blocks)
             .for_each(|((buf, entries), b)| {
+                buf.fill(T::zero());
                 let first = self.list.offsets[b.start];
                 for i in b.start..b.end {
                     let mut own = T::zero();

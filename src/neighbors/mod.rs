@@ -283,16 +283,16 @@ impl NeighborList {
         queries: &[Vector<D>],
         self_offset: Option<usize>,
     ) -> Self {
-        Self::cross_where(cells, queries, |q, j| {
+        Self::cross_where(cells, queries, |q, j, _| {
             self_offset.is_none_or(|o| j != q + o)
         })
     }
 
-    /// Neighbours `j` of each query `q` for which `keep(q, j)`.
+    /// Neighbours `j` of each query `q` for which `keep(q, j, r^2)`.
     pub fn cross_where<const D: usize>(
         cells: &CellList<D>,
         queries: &[Vector<D>],
-        keep: impl Fn(usize, usize) -> bool + Sync,
+        keep: impl Fn(usize, usize, Real) -> bool + Sync,
     ) -> Self {
         const CHUNK: usize = 2048;
         let chunks: Vec<(Vec<u32>, Vec<u32>)> = queries
@@ -304,8 +304,8 @@ impl NeighborList {
                 for (k, x) in chunk.iter().enumerate() {
                     let q = c * CHUNK + k;
                     let before = idx.len();
-                    cells.for_each_near(x, |j, _, _| {
-                        if keep(q, j) {
+                    cells.for_each_near(x, |j, _, r2| {
+                        if keep(q, j, r2) {
                             idx.push(j as u32);
                         }
                     });

@@ -45,6 +45,7 @@ pub fn continuity_rate<const D: usize>(
         let d = domain.min_image(positions[i] - positions[j]);
         let r2 = d.norm_squared();
         if r2 >= r2max || r2 == 0.0 {
+            *dw_r = 0.0;
             return None;
         }
         let dv = if j < n_fluid {

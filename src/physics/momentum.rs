@@ -16,6 +16,7 @@ use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::{HalfList, Symmetry};
 use crate::physics::pairforce::{FactorTable, Strengths};
+use rayon::prelude::*;
 
 /// Per-particle fields the momentum equation reads, over all particles (fluid then wall).
 pub struct Fields<'a, const D: usize> {
@@ -36,13 +37,14 @@ pub fn pair_factors(
     pressure_over_n2: &mut Vec<Real>,
     inverse_number_density: &mut Vec<Real>,
 ) {
-    pressure_over_n2.clear();
-    inverse_number_density.clear();
-    for (p, n) in pressure.iter().zip(number_density) {
-        let inv = 1.0 / n;
-        pressure_over_n2.push(p * inv * inv);
-        inverse_number_density.push(inv);
-    }
+    pressure_over_n2.resize(pressure.len(), 0.0);
+    inverse_number_density.resize(pressure.len(), 0.0);
+    let out = pressure_over_n2.par_iter_mut().zip(inverse_number_density);
+    out.zip(pressure.par_iter().zip(number_density))
+        .for_each(|((pn2, inv), (p, n))| {
+            *inv = 1.0 / n;
+            *pn2 = p * *inv * *inv;
+        });
 }
 
 /// What the particles are made of: mass and viscosity of each fluid particle and, in
@@ -155,12 +157,14 @@ impl Materials for TwoPhase<'_> {
 
 /// Acceleration of each fluid particle `0..accel.len()` (m/s^2). `kernel_gradients`, when
 /// given, holds each pair's `(dW/dr)/r` at the current positions (from the continuity sweep),
-/// so it is not evaluated again.
+/// so it is not evaluated again. `far` holds the pairs beyond the kernel support within the
+/// pair-force cutoff (two-phase runs) and a buffer for their force sums.
 #[allow(clippy::too_many_arguments)]
 pub fn accelerations<const D: usize, M: Materials>(
     accel: &mut [Vector<D>],
     scratch: &mut Vec<Vector<D>>,
     kernel_gradients: Option<&[Real]>,
+    far: Option<(&HalfList, &mut Vec<Vector<D>>)>,
     f: &Fields<'_, D>,
     materials: &M,
     neighbors: &HalfList,
@@ -198,8 +202,28 @@ pub fn accelerations<const D: usize, M: Materials>(
         let visc = visc_scale * materials.pair_viscosity(i, j) * r2 * dw_r * inv_nn / (r2 + eta2);
         Some(radial * d + visc * (f.velocity[i] - f.velocity[j]))
     };
-    let finish = |i: usize, a: &mut Vector<D>| *a = *a / materials.mass(i) + body_acceleration;
     let anti = Symmetry::Antisymmetric;
+    // Pair forces alone beyond the support.
+    let far_sums: &[Vector<D>] = match far {
+        Some((list, sums)) if M::PAIR_FORCES => {
+            let cutoff2 = materials.pair_cutoff().powi(2);
+            sums.resize(list.n_fluid(), Vector::<D>::zeros());
+            let far_term = |i: usize, j: usize| {
+                let d = domain.min_image(f.positions[i] - f.positions[j]);
+                let r2 = d.norm_squared();
+                (r2 < cutoff2).then(|| materials.pair_factor(i, j, r2) * d)
+            };
+            list.sum(scratch, sums, anti, far_term);
+            sums
+        }
+        _ => &[],
+    };
+    let finish = |i: usize, a: &mut Vector<D>| {
+        if let Some(far) = far_sums.get(i) {
+            *a += far;
+        }
+        *a = *a / materials.mass(i) + body_acceleration;
+    };
     match kernel_gradients {
         Some(g) => {
             let term = |i, j, &dw_r: &Real| term(i, j, Some(dw_r));

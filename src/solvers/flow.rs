@@ -22,6 +22,7 @@ use crate::physics::pairforce::Calibration;
 use crate::physics::wall::{extrapolate, WallState};
 use crate::physics::{lattice_laplacian_factor, lattice_number_density};
 use crate::scene::Scene;
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// Physical and numerical parameters of a flow run (SI).
@@ -182,8 +183,12 @@ pub struct FlowSolver<const D: usize> {
     shift: Vec<Vector<D>>,
     /// Scene index of each fluid particle (they are renumbered in cell order at rebuilds).
     fluid_id: Vec<u32>,
-    /// Fluid pairs once each, with the wall neighbours of each fluid particle.
+    /// Fluid pairs once each, with the wall neighbours of each fluid particle, within the
+    /// kernel support (+ skin).
     pairs: HalfList,
+    /// Two-phase runs: the pairs beyond `pairs` and within the pair-force cutoff (+ skin),
+    /// which feel only the pair force, and the force sums over them.
+    far_pairs: Option<(HalfList, Vec<Vector<D>>)>,
     /// Fluid neighbours of each wall particle.
     wall_neighbors: NeighborList,
     scalar_scratch: Vec<Real>,
@@ -275,6 +280,7 @@ impl<const D: usize> FlowSolver<D> {
             },
             fluid_id: (0..p.n_fluid as u32).collect(),
             pairs: HalfList::default(),
+            far_pairs: None,
             wall_neighbors: NeighborList::default(),
             scalar_scratch: Vec::new(),
             vector_scratch: Vec::new(),
@@ -296,8 +302,9 @@ impl<const D: usize> FlowSolver<D> {
     }
 
     fn rebuild_neighbors(&mut self) -> Result<(), NeighborError> {
-        let reach = self.pair.as_ref().map_or(0.0, |c| c.profile.cutoff);
-        let radius = self.kernel.support.max(reach) + self.params.skin;
+        // Both lists hold every pair that may come within their range before the next
+        // rebuild; a pair farther apart than `radius` at the build stays beyond the support.
+        let radius = self.kernel.support + self.params.skin;
         let nf = self.n_fluid;
         let order = CellList::new(&self.positions[..nf], &self.domain, radius)?
             .cell_order()
@@ -306,6 +313,13 @@ impl<const D: usize> FlowSolver<D> {
         let fluid_cells = CellList::new(&self.positions[..nf], &self.domain, radius)?;
         let all = CellList::new(&self.positions, &self.domain, radius)?;
         self.pairs = HalfList::from_cells(&all, &self.positions, nf);
+        if let Some(cal) = &self.pair {
+            let reach = cal.profile.cutoff + self.params.skin;
+            let far = CellList::new(&self.positions, &self.domain, reach)?;
+            let list = HalfList::shell(&far, &self.positions, nf, radius);
+            let sums = self.far_pairs.take().map_or_else(Vec::new, |f| f.1);
+            self.far_pairs = Some((list, sums));
+        }
         self.wall_neighbors = NeighborList::cross(&fluid_cells, &self.positions[nf..], None);
         self.travelled = 0.0;
         self.neighbor_builds += 1;
@@ -376,9 +390,8 @@ impl<const D: usize> FlowSolver<D> {
             &self.kernel,
             &self.domain,
         );
-        for (n, r) in self.number_density[..nf].iter_mut().zip(&self.density_rate) {
-            *n += dt * r;
-        }
+        let n = self.number_density[..nf].par_iter_mut();
+        n.zip(&self.density_rate).for_each(|(n, r)| *n += dt * r);
     }
 
     /// Pressure, wall extrapolation and fluid accelerations at the current state; with
@@ -387,12 +400,9 @@ impl<const D: usize> FlowSolver<D> {
         let start = Instant::now();
         let nf = self.n_fluid;
         let eos = self.eos;
-        for (p, &n) in self.pressure[..nf]
-            .iter_mut()
-            .zip(&self.number_density[..nf])
-        {
-            *p = eos.pressure(n);
-        }
+        let p = self.pressure[..nf].par_iter_mut();
+        p.zip(&self.number_density[..nf])
+            .for_each(|(p, &n)| *p = eos.pressure(n));
         let (fv, wv) = self.velocity.split_at_mut(nf);
         let (fp, wp) = self.pressure.split_at_mut(nf);
         let (fnd, wnd) = self.number_density.split_at_mut(nf);
@@ -429,6 +439,7 @@ impl<const D: usize> FlowSolver<D> {
         let (neighbors, kernel, domain) = (&self.pairs, &self.kernel, &self.domain);
         let scratch = &mut self.vector_scratch;
         let gradients = reuse_gradients.then_some(self.kernel_gradients.as_slice());
+        let far = self.far_pairs.as_mut().map(|(list, sums)| (&*list, sums));
         let (lf, g) = (self.laplacian_factor, &self.params.body_acceleration);
         match (&self.pair, &self.params.interface) {
             (Some(cal), Some(ifc)) => {
@@ -444,6 +455,7 @@ impl<const D: usize> FlowSolver<D> {
                     &mut self.accel,
                     scratch,
                     gradients,
+                    far,
                     &fields,
                     &materials,
                     neighbors,
@@ -462,6 +474,7 @@ impl<const D: usize> FlowSolver<D> {
                     &mut self.accel,
                     scratch,
                     gradients,
+                    None,
                     &fields,
                     &materials,
                     neighbors,
@@ -531,13 +544,17 @@ impl<const D: usize> FlowSolver<D> {
         let mut clock = Lap(Instant::now());
         let nf = self.n_fluid;
         let half = 0.5 * dt;
-        let mut vmax2: Real = 0.0;
-        for i in 0..nf {
-            self.velocity[i] += half * self.accel[i];
-            let v = self.velocity[i];
-            vmax2 = vmax2.max(v.norm_squared());
-            self.positions[i] = self.domain.wrap(self.positions[i] + dt * v);
-        }
+        let domain = self.domain;
+        let vmax2 = self.velocity[..nf]
+            .par_iter_mut()
+            .zip(&mut self.positions[..nf])
+            .zip(&self.accel)
+            .map(|((v, x), a)| {
+                *v += half * a;
+                *x = domain.wrap(*x + dt * *v);
+                v.norm_squared()
+            })
+            .reduce(|| 0.0, Real::max);
         self.travelled += vmax2.sqrt() * dt;
         clock.lap(&mut self.timings.integration);
         if self.params.shifting > 0.0 {
@@ -578,9 +595,8 @@ impl<const D: usize> FlowSolver<D> {
         clock.lap(&mut self.timings.density);
         self.compute_accelerations(reuse_gradients);
         clock = Lap(Instant::now());
-        for i in 0..nf {
-            self.velocity[i] += half * self.accel[i];
-        }
+        let v = self.velocity[..nf].par_iter_mut();
+        v.zip(&self.accel).for_each(|(v, a)| *v += half * a);
         clock.lap(&mut self.timings.integration);
         self.time += dt;
         self.steps += 1;
