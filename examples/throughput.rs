@@ -1,30 +1,36 @@
 //! Flow-step throughput on a body-force slit (fluid particle-steps per second), for the cost
-//! per step against particle count and for profiling.
+//! per step against particle count, for what the skipped work saves, and for profiling.
 //!
-//! `cargo run --release --example throughput -- DIM LENGTH APERTURE STEPS [ACCELERATION]`
-//! (spacing 1, rho 1, nu 0.25, g 1e-4 by default)
-//! (2D: LENGTH x APERTURE spacings; 3D: LENGTH x APERTURE x LENGTH, walls across the aperture).
+//! `cargo run --release --example throughput -- DIM LENGTH APERTURE STEPS [ACCELERATION] [MODE]`
+//! (spacing 1, rho 1, nu 0.25, g 1e-4 by default; 2D: LENGTH x APERTURE spacings, 3D:
+//! LENGTH x APERTURE x LENGTH, walls across the aperture). MODE:
+//! - `single` (default): the single-phase step;
+//! - `rebuild`: the same with the neighbour lists rebuilt every step (no skin reuse);
+//! - `two-phase`: the lower half of the slit phase 0, the upper half phase 1 (equal
+//!   densities and viscosities, sigma 0.01, 90 degrees), pair forces on.
 
 use porekit::geometry::primitives::Slit;
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Real, Vector};
 use porekit::mesh::{build_scene, MeshParams, RelaxParams};
-use porekit::solvers::flow::{plan_run, FlowSolver, RunSpec};
+use porekit::solvers::flow::{plan_run, FlowSolver, Interface, RunSpec, DEFAULT_PAIR_CUTOFF};
 use std::time::Instant;
 
-fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real) {
+fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real, mode: &str) {
     let mut max = Vector::<D>::repeat(length);
     max[1] = aperture;
     let mut periodic = [true; D];
     periodic[1] = false;
     let domain = Domain::new(Vector::<D>::zeros(), max, periodic);
+    let two_phase = mode == "two-phase";
     let params = MeshParams {
         domain,
         spacing: 1.0,
         kernel: Kernel::new(KernelKind::WendlandC2, 1.3, D),
         flow_axis: 0,
         relax: RelaxParams::default(),
-        solid_reach: 0.0,
+        // Two-phase walls carry the adhesion to the pair-force reach.
+        solid_reach: if two_phase { DEFAULT_PAIR_CUTOFF } else { 0.0 },
     };
     let slit = Slit {
         axis: 1,
@@ -38,8 +44,27 @@ fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real) {
         acceleration: Some(g),
         ..RunSpec::default()
     };
-    let (params, _) = plan_run(&scene, &spec, 0);
-    let mut solver = FlowSolver::new(&scene, params).unwrap();
+    let (mut params, _) = plan_run(&scene, &spec, 0);
+    if mode == "rebuild" {
+        params.skin = 0.0;
+    }
+    let nf = scene.particles.n_fluid;
+    let mut solver = if two_phase {
+        params.interface = Some(Interface {
+            density: 1.0,
+            viscosity: 0.25,
+            sigma: 0.01,
+            contact_angle_deg: 90.0,
+            pair_cutoff: DEFAULT_PAIR_CUTOFF,
+        });
+        let phase = scene.particles.positions[..nf]
+            .iter()
+            .map(|x| u8::from(x[1] > 0.5 * aperture))
+            .collect();
+        FlowSolver::with_phases(&scene, params, phase).unwrap()
+    } else {
+        FlowSolver::new(&scene, params).unwrap()
+    };
     let dt = solver.stable_dt();
     // One step first, so the timing leaves out the first touch of the work arrays.
     solver.step(dt).unwrap();
@@ -48,9 +73,8 @@ fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real) {
         solver.step(dt).unwrap();
     }
     let seconds = start.elapsed().as_secs_f64();
-    let nf = scene.particles.n_fluid;
     println!(
-        "dim {D} fluid {nf} wall {} steps {steps} builds {} seconds {seconds:.3} \
+        "dim {D} mode {mode} fluid {nf} wall {} steps {steps} builds {} seconds {seconds:.3} \
          us/step {:.1} fluid-ps/s {:.3e}",
         scene.particles.len() - nf,
         solver.neighbor_builds,
@@ -66,20 +90,23 @@ fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real) {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.len() < 4 {
-        eprintln!("usage: throughput DIM LENGTH APERTURE STEPS [ACCELERATION]");
+        eprintln!("usage: throughput DIM LENGTH APERTURE STEPS [ACCELERATION] [single|rebuild|two-phase]");
         std::process::exit(1);
     }
     let length: Real = args[1].parse().expect("LENGTH");
     let aperture: Real = args[2].parse().expect("APERTURE");
     let steps: usize = args[3].parse().expect("STEPS");
-    let g: Real = args
-        .get(4)
-        .map_or(1e-4, |a| a.parse().expect("ACCELERATION"));
+    let g: Real = args.get(4).map_or(1e-4, |a| a.parse().expect("ACCELERATION"));
+    let mode = args.get(5).map_or("single", |m| m.as_str());
+    assert!(
+        ["single", "rebuild", "two-phase"].contains(&mode),
+        "unknown mode {mode}"
+    );
     // On a pool worker, as `porekit` runs its commands.
     let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
     pool.install(|| match args[0].as_str() {
-        "2" => run::<2>(length, aperture, steps, g),
-        "3" => run::<3>(length, aperture, steps, g),
+        "2" => run::<2>(length, aperture, steps, g, mode),
+        "3" => run::<3>(length, aperture, steps, g, mode),
         d => panic!("DIM must be 2 or 3, not {d}"),
     })
 }
