@@ -30,9 +30,10 @@ fn two_phase_params<const D: usize>(sigma: Real, theta: Real, c: Real) -> FlowPa
 }
 
 /// Mean EOS pressure inside (r < R - 5) and outside (r > R + 5) a droplet of phase 0 of
-/// radius `r_drop` at the centre of a periodic box, averaged over the second half of `t_end`.
-fn droplet_pressure_jump<const D: usize>(r_drop: Real, t_end: Real) -> Real {
-    let length = (2.0 * r_drop + 20.0).round();
+/// radius `r_drop` at the centre of a periodic box `2 R + margin` wide, averaged over the
+/// second half of `t_end`.
+fn droplet_pressure_jump<const D: usize>(r_drop: Real, margin: Real, t_end: Real) -> Real {
+    let length = (2.0 * r_drop + margin).round();
     let scene = common::fluid_box::<D>(length, 1.0, 1.3);
     let centre = Vector::<D>::repeat(0.5 * length);
     let phase: Vec<u8> = scene.particles.positions[..scene.particles.n_fluid]
@@ -66,23 +67,50 @@ fn droplet_pressure_jump<const D: usize>(r_drop: Real, t_end: Real) -> Real {
     sum / count as Real
 }
 
+/// Least-squares slope of `dp = a + b / R`.
+fn laplace_slope(radii: &[Real], jumps: &[Real]) -> Real {
+    let x: Vec<Real> = radii.iter().map(|r| 1.0 / r).collect();
+    let n = x.len() as Real;
+    let (mx, my) = (x.iter().sum::<Real>() / n, jumps.iter().sum::<Real>() / n);
+    let sxy: Real = x.iter().zip(jumps).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: Real = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+    let slope = sxy / sxx;
+    eprintln!("slope {slope} intercept {}", my - slope * mx);
+    slope
+}
+
 #[test]
 fn young_laplace_2d() {
     let radii = [8.0, 12.0, 16.0];
     let jumps: Vec<Real> = radii
         .iter()
-        .map(|&r| droplet_pressure_jump::<2>(r, 400.0))
+        .map(|&r| droplet_pressure_jump::<2>(r, 20.0, 400.0))
         .collect();
     eprintln!("pressure jumps {jumps:?} at R {radii:?}");
-    // least squares dp = a + sigma / R
-    let x: Vec<Real> = radii.iter().map(|r| 1.0 / r).collect();
-    let n = x.len() as Real;
-    let (mx, my) = (x.iter().sum::<Real>() / n, jumps.iter().sum::<Real>() / n);
-    let sxy: Real = x.iter().zip(&jumps).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let sxx: Real = x.iter().map(|a| (a - mx) * (a - mx)).sum();
-    let slope = sxy / sxx;
-    eprintln!("slope {slope} intercept {}", my - slope * mx);
+    // dp = sigma / R in 2D
+    let slope = laplace_slope(&radii, &jumps);
     assert!((slope - 1.0).abs() < 0.05, "sigma measured {slope}, set 1");
+}
+
+/// 3D spheres, `dp = 2 sigma / R`, at smaller radii and a shorter relaxation than in 2D (the
+/// pressure jump settles on the acoustic time; the shapes start spherical).
+///
+/// Misses (measured 2026-12-15, 295 s on 2 cores): dp = 0.3211, 0.2534, 0.2108 at R = 6, 8,
+/// 10; the fitted slope gives sigma = 0.826 (-17 %) with intercept 0.046, although dp R / 2 is
+/// 0.963, 1.014, 1.054 (within 5 % of sigma). At radii of 1.2-2 pair cutoffs the interface
+/// is not thin against R; larger drops cost too much for CI (R = 10 is 39 000 particles with
+/// about 330 pair-list entries each).
+#[test]
+#[ignore = "misses the 5 % tolerance at radii CI can afford; see the doc comment"]
+fn young_laplace_3d() {
+    let radii = [6.0, 8.0, 10.0];
+    let jumps: Vec<Real> = radii
+        .iter()
+        .map(|&r| droplet_pressure_jump::<3>(r, 14.0, 40.0))
+        .collect();
+    eprintln!("pressure jumps {jumps:?} at R {radii:?}");
+    let sigma = 0.5 * laplace_slope(&radii, &jumps);
+    assert!((sigma - 1.0).abs() < 0.05, "sigma measured {sigma}, set 1");
 }
 
 /// Least-squares circle through points (Kasa fit): centre and radius.
