@@ -90,13 +90,17 @@ fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real, mode
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.len() < 4 {
-        eprintln!("usage: throughput DIM LENGTH APERTURE STEPS [ACCELERATION] [single|rebuild|two-phase]");
+        eprintln!(
+            "usage: throughput DIM LENGTH APERTURE STEPS [ACCELERATION] [single|rebuild|two-phase]"
+        );
         std::process::exit(1);
     }
     let length: Real = args[1].parse().expect("LENGTH");
     let aperture: Real = args[2].parse().expect("APERTURE");
     let steps: usize = args[3].parse().expect("STEPS");
-    let g: Real = args.get(4).map_or(1e-4, |a| a.parse().expect("ACCELERATION"));
+    let g: Real = args
+        .get(4)
+        .map_or(1e-4, |a| a.parse().expect("ACCELERATION"));
     let mode = args.get(5).map_or("single", |m| m.as_str());
     assert!(
         ["single", "rebuild", "two-phase"].contains(&mode),
