@@ -112,3 +112,48 @@ fn slit_in_3d_uses_the_same_code() {
     assert!(converged);
     assert!((k / 12.0 - 1.0).abs() < 0.01, "3D slab k {k} vs 12");
 }
+
+/// The solver renumbers fluid particles in cell order at each neighbour rebuild; the outputs
+/// (`Snapshot`) stay in the scene's order, and the pair sums do not depend on the thread
+/// count (bitwise).
+#[test]
+fn renumbering_keeps_scene_order_and_thread_count_does_not_matter() {
+    let scene = common::slit_scene_2d(B, DX, 12.0, KernelKind::WendlandC2, 1.3);
+    let run = || {
+        let (mut params, _) = plan_run(&scene, &spec(0.0045), 0);
+        params.skin = 0.0; // rebuild (and renumber) at every step
+        let mut solver = FlowSolver::new(&scene, params).unwrap();
+        let dt = solver.stable_dt();
+        for _ in 0..20 {
+            solver.step(dt).unwrap();
+        }
+        assert_eq!(solver.neighbor_builds, 21);
+        porekit::pipeline::state::Snapshot::of(&solver)
+    };
+    let snap = run();
+    let nf = scene.particles.n_fluid;
+    let moved = (0..nf)
+        .map(|k| (snap.positions[k] - scene.particles.positions[k]).norm())
+        .fold(0.0, f64::max);
+    // 20 start-up steps move a particle about 1e-4 spacings; a mix-up would move it >= one.
+    assert!(
+        moved < 0.01 * DX,
+        "fluid particle moved {moved} m in 20 steps"
+    );
+    let renumbered = FlowSolver::new(&scene, plan_run(&scene, &spec(0.0045), 0).0).unwrap();
+    assert!(
+        renumbered
+            .fluid_id()
+            .iter()
+            .enumerate()
+            .any(|(k, &id)| id as usize != k),
+        "cell order equals scene order here; the test would not see a mix-up"
+    );
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let serial = one.install(run);
+    assert_eq!(serial.velocity, snap.velocity);
+    assert_eq!(serial.number_density, snap.number_density);
+}

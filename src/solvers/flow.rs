@@ -651,18 +651,20 @@ impl<const D: usize> FlowSolver<D> {
             .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a })
     }
 
-    /// Check for non-finite values, density blow-up and wall penetration.
+    /// Check for non-finite values, density blow-up and wall penetration (particles named by
+    /// their scene index).
     pub fn check(&self) -> Result<(), Instability> {
         if let Some(i) = self.velocity[..self.n_fluid]
             .iter()
             .position(|v| !v.iter().all(|c| c.is_finite()))
         {
-            return Err(Instability::NonFinite { particle: i });
+            let particle = self.fluid_id[i] as usize;
+            return Err(Instability::NonFinite { particle });
         }
         let (i, e) = self.max_density_error();
         if e.is_nan() || e > self.params.density_error_limit {
             return Err(Instability::Density {
-                particle: i,
+                particle: self.fluid_id[i] as usize,
                 error: e,
                 limit: self.params.density_error_limit,
             });
@@ -677,7 +679,7 @@ impl<const D: usize> FlowSolver<D> {
                     .norm();
                 if r < min_gap {
                     return Err(Instability::Penetration {
-                        particle: f as usize,
+                        particle: self.fluid_id[f as usize] as usize,
                         wall: w,
                         distance: r / self.spacing,
                     });
