@@ -308,6 +308,7 @@ fn displacement<const D: usize>(
         "breakthrough_time": outcome.breakthrough_time,
         "converged": outcome.converged,
         "steps": solver.steps,
+        "step_seconds": solver.timings,
         "simulated_time": solver.time,
         "permeability_m2": k,
         "permeability_mD": k / MILLIDARCY,
@@ -385,6 +386,7 @@ fn steady_state<const D: usize>(
             "flux_nonwetting_m_s": out.flux[1],
             "converged": out.converged,
             "steps": solver.steps,
+            "step_seconds": solver.timings,
             "capillary_number": fluids[1].viscosity * ((out.flux[0] + out.flux[1]) / porosity).abs() / s.sigma,
         }));
         points.push(TwoPhaseSample {
