@@ -92,21 +92,20 @@ fn young_laplace_2d() {
     assert!((slope - 1.0).abs() < 0.05, "sigma measured {slope}, set 1");
 }
 
-/// 3D spheres, `dp = 2 sigma / R`, at smaller radii and a shorter relaxation than in 2D (the
-/// pressure jump settles on the acoustic time; the shapes start spherical).
+/// 3D spheres, `dp = 2 sigma / R`, with a shorter relaxation than in 2D (the pressure jump
+/// settles on the acoustic time; the shapes start spherical) and a box margin of 12 (2.4 pair
+/// cutoffs between a drop and its periodic image).
 ///
-/// Misses (measured 2026-12-15, 295 s on 2 cores): dp = 0.3211, 0.2534, 0.2108 at R = 6, 8,
-/// 10; the fitted slope gives sigma = 0.826 (-17 %) with intercept 0.046, although dp R / 2 is
-/// 0.963, 1.014, 1.054 (within 5 % of sigma). At radii of 1.2-2 pair cutoffs the interface
-/// is not thin against R; larger drops cost too much for CI (R = 10 is 39 000 particles with
-/// about 330 pair-list entries each).
+/// Measured 2026-12-15 (2 cores): at R = 8, 10, 12, margin 12, t = 30, sigma = 1.035 (+3.5 %,
+/// 266 s); at the same radii with margin 14 and t = 40, 0.970 (-3.0 %, 421 s). At R = 6, 8, 10
+/// the fit gave 0.826 (-17 %): R = 6 leaves the inner average within the pair reach of the
+/// interface.
 #[test]
-#[ignore = "misses the 5 % tolerance at radii CI can afford; see the doc comment"]
 fn young_laplace_3d() {
-    let radii = [6.0, 8.0, 10.0];
+    let radii = [8.0, 10.0, 12.0];
     let jumps: Vec<Real> = radii
         .iter()
-        .map(|&r| droplet_pressure_jump::<3>(r, 14.0, 40.0))
+        .map(|&r| droplet_pressure_jump::<3>(r, 12.0, 30.0))
         .collect();
     eprintln!("pressure jumps {jumps:?} at R {radii:?}");
     let sigma = 0.5 * laplace_slope(&radii, &jumps);
