@@ -1,8 +1,8 @@
 # Seed 002's basic model (2D random grain pack 90 x 30 + 3 h buffers = 96 x 30, spacing 0.5,
 # phi ~ 0.62; reduced units: sigma 5.5, wetting fluid rho 1, mu 1; non-wetting rho 0.5, mu 0.5)
 # through porekit relperm: drainage (130 deg) and imbibition (50 deg) at the same drive, and
-# drainage at twice the drive. 50 000 steps each, as the paper's figures show; the runs are
-# not at steady saturation by then (see the README).
+# drainage at twice the drive. 50 000 steps each by default, as the paper's figures show;
+# the README's table is from STEPS=100000 (broken through, not yet at steady saturation).
 #   make -j3 -C pipelines/seed002      # the three runs in parallel (one thread each), then the table
 #   make -C pipelines/seed002 table    # reprint the table
 ROOT  := $(abspath $(CURDIR)/../..)

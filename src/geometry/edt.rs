@@ -242,17 +242,11 @@ fn transform_axis(d: &mut [f64], dims: &[usize], axis: usize, periodic: bool) {
 mod tests {
     use super::*;
 
-    /// Small deterministic generator for test masks.
-    fn lcg(state: &mut u64) -> f64 {
-        *state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*state >> 11) as f64 / (1u64 << 53) as f64
-    }
-
     fn random_mask(n: usize, density: f64, seed: u64) -> Vec<bool> {
         let mut s = seed;
-        (0..n).map(|_| lcg(&mut s) < density).collect()
+        (0..n)
+            .map(|_| crate::math::test_uniform(&mut s) < density)
+            .collect()
     }
 
     fn coords(mut idx: usize, dims: &[usize]) -> Vec<i64> {

@@ -309,12 +309,7 @@ mod tests {
 
     fn jittered_lattice(nx: usize, ny: usize) -> Vec<Vector<2>> {
         let mut s = 12345u64;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as Real / (1u64 << 53) as Real - 0.5
-        };
+        let mut next = || crate::math::test_uniform(&mut s) - 0.5;
         let mut pts = Vec::new();
         for y in 0..ny {
             for x in 0..nx {

@@ -94,6 +94,16 @@ impl<const D: usize> CellList<D> {
         &self.sorted
     }
 
+    /// The same list after the particles were renumbered by [`CellList::cell_order`]
+    /// (new particle `k` is old `cell_order()[k]`): the binning is unchanged, only the
+    /// indices become `0..n` in cell order.
+    pub fn into_cell_numbering(mut self) -> Self {
+        for (k, i) in self.sorted.iter_mut().enumerate() {
+            *i = k as u32;
+        }
+        self
+    }
+
     /// Cell coordinates of a position (clamped into the grid).
     #[inline]
     fn cell_of(&self, x: &Vector<D>) -> [usize; D] {
@@ -362,12 +372,7 @@ mod tests {
 
     fn random_points<const D: usize>(n: usize, domain: &Domain<D>, seed: u64) -> Vec<Vector<D>> {
         let mut s = seed;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as Real / (1u64 << 53) as Real
-        };
+        let mut next = || crate::math::test_uniform(&mut s);
         (0..n)
             .map(|_| {
                 let mut x = Vector::<D>::zeros();
@@ -421,6 +426,26 @@ mod tests {
             [true, true],
         );
         check(d, 1.0, 300);
+    }
+
+    #[test]
+    fn cell_numbering_matches_a_fresh_list_of_the_renumbered_particles() {
+        let d = Domain::<2>::new(
+            Vector::<2>::zeros(),
+            Vector::<2>::new(10.0, 6.0),
+            [true, false],
+        );
+        let pts = random_points(600, &d, 11);
+        let cells = CellList::new(&pts, &d, 1.3).unwrap();
+        let renumbered: Vec<Vector<2>> = cells
+            .cell_order()
+            .iter()
+            .map(|&i| pts[i as usize])
+            .collect();
+        let reused = NeighborList::from_cells(&cells.into_cell_numbering(), &renumbered, 0..600);
+        let fresh = NeighborList::build(&renumbered, 0..600, &d, 1.3).unwrap();
+        assert_eq!(reused.offsets, fresh.offsets);
+        assert_eq!(reused.indices, fresh.indices);
     }
 
     #[test]

@@ -306,11 +306,9 @@ impl<const D: usize> FlowSolver<D> {
         // rebuild; a pair farther apart than `radius` at the build stays beyond the support.
         let radius = self.kernel.support + self.params.skin;
         let nf = self.n_fluid;
-        let order = CellList::new(&self.positions[..nf], &self.domain, radius)?
-            .cell_order()
-            .to_vec();
-        self.renumber_fluid(&order);
         let fluid_cells = CellList::new(&self.positions[..nf], &self.domain, radius)?;
+        self.renumber_fluid(fluid_cells.cell_order());
+        let fluid_cells = fluid_cells.into_cell_numbering();
         let all = CellList::new(&self.positions, &self.domain, radius)?;
         self.pairs = HalfList::from_cells(&all, &self.positions, nf);
         if let Some(cal) = &self.pair {
@@ -439,6 +437,7 @@ impl<const D: usize> FlowSolver<D> {
         let (neighbors, kernel, domain) = (&self.pairs, &self.kernel, &self.domain);
         let scratch = &mut self.vector_scratch;
         let gradients = reuse_gradients.then_some(self.kernel_gradients.as_slice());
+        // None in single-phase runs.
         let far = self.far_pairs.as_mut().map(|(list, sums)| (&*list, sums));
         let (lf, g) = (self.laplacian_factor, &self.params.body_acceleration);
         match (&self.pair, &self.params.interface) {
@@ -474,7 +473,7 @@ impl<const D: usize> FlowSolver<D> {
                     &mut self.accel,
                     scratch,
                     gradients,
-                    None,
+                    far,
                     &fields,
                     &materials,
                     neighbors,
