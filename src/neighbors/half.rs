@@ -90,19 +90,18 @@ impl HalfList {
         positions: &[Vector<D>],
         n_fluid: usize,
     ) -> Self {
-        let list = NeighborList::cross_where(cells, &positions[..n_fluid], |i, j, _| j > i);
-        Self::new(list, n_fluid)
+        Self::shell(cells, positions, n_fluid, 0.0)
     }
 
-    /// The fluid pairs (no walls) at least `inner` apart within the cells' radius.
-    pub fn fluid_shell<const D: usize>(
+    /// [`HalfList::from_cells`] without the pairs closer than `inner`.
+    pub fn shell<const D: usize>(
         cells: &CellList<D>,
         positions: &[Vector<D>],
         n_fluid: usize,
         inner: Real,
     ) -> Self {
         let inner2 = inner * inner;
-        let keep = |i, j, r2| j > i && j < n_fluid && r2 >= inner2;
+        let keep = |i, j, r2| j > i && r2 >= inner2;
         let list = NeighborList::cross_where(cells, &positions[..n_fluid], keep);
         Self::new(list, n_fluid)
     }

@@ -15,7 +15,6 @@
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::{HalfList, Symmetry};
-use crate::physics::adhesion::Adhesion;
 use crate::physics::pairforce::{FactorTable, Strengths};
 use rayon::prelude::*;
 
@@ -50,7 +49,7 @@ pub fn pair_factors(
 
 /// What the particles are made of: mass and viscosity of each fluid particle and, in
 /// two-phase runs, the pair forces between materials.
-pub trait Materials<const D: usize>: Sync {
+pub trait Materials: Sync {
     /// Whether the pair-force term exists.
     const PAIR_FORCES: bool;
     /// Mass of fluid particle `i` (kg; kg/m in 2D).
@@ -58,20 +57,11 @@ pub trait Materials<const D: usize>: Sync {
     /// Dynamic viscosity between fluid particle `i` and particle `j` (fluid or wall; a wall
     /// takes `i`'s) (Pa s).
     fn pair_viscosity(&self, i: usize, j: usize) -> Real;
-    /// Strength of the pair force between fluid particle `i` and particle `j` (fluid or
-    /// wall) beyond the repulsive core; 0 for like pairs and walls (which act through
-    /// [`Materials::wall_force`]).
-    fn pair_strength(&self, i: usize, j: usize) -> Real;
-    /// Square of the core radius and the strength every pair adds within it
-    /// (`physics::pairforce::Strengths::core`).
-    fn core(&self) -> (Real, Real);
-    /// Pair force per unit strength divided by `x_i - x_j`, for `r2 = |x_i - x_j|^2`.
-    fn pair_profile(&self, r2: Real) -> Real;
+    /// Pair force on `i` from `j` divided by `x_i - x_j`, for `r2 = |x_i - x_j|^2` (any
+    /// particle `j`: fluid or wall).
+    fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real;
     /// Reach of the pair force (0 without one).
     fn pair_cutoff(&self) -> Real;
-    /// Pair force of all the walls on fluid particle `i` at `x` (the walls are left out of
-    /// [`Materials::pair_strength`]).
-    fn wall_force(&self, i: usize, x: &Vector<D>, domain: &Domain<D>) -> Vector<D>;
 }
 
 /// One fluid.
@@ -80,7 +70,7 @@ pub struct SinglePhase {
     pub viscosity: Real,
 }
 
-impl<const D: usize> Materials<D> for SinglePhase {
+impl Materials for SinglePhase {
     const PAIR_FORCES: bool = false;
     #[inline(always)]
     fn mass(&self, _: usize) -> Real {
@@ -91,77 +81,56 @@ impl<const D: usize> Materials<D> for SinglePhase {
         self.viscosity
     }
     #[inline(always)]
-    fn pair_strength(&self, _: usize, _: usize) -> Real {
-        0.0
-    }
-    #[inline(always)]
-    fn core(&self) -> (Real, Real) {
-        (0.0, 0.0)
-    }
-    #[inline(always)]
-    fn pair_profile(&self, _: Real) -> Real {
+    fn pair_factor(&self, _: usize, _: usize, _: Real) -> Real {
         0.0
     }
     #[inline(always)]
     fn pair_cutoff(&self) -> Real {
         0.0
     }
-    #[inline(always)]
-    fn wall_force(&self, _: usize, _: &Vector<D>, _: &Domain<D>) -> Vector<D> {
-        Vector::<D>::zeros()
-    }
 }
 
 /// Two immiscible fluids (phase 0 and 1 per fluid particle) and a solid (material 2).
-pub struct TwoPhase<'a, const D: usize> {
-    /// Material of each particle: its phase, 2 for walls.
+pub struct TwoPhase<'a> {
+    /// Phase of each fluid particle.
     phase: &'a [u8],
     mass: [Real; 2],
     /// Viscosity between materials `a` and `b` (the harmonic mean across phases; a wall takes
     /// the fluid's), tabulated so the pair loop does no division for it.
     viscosity: [[Real; 3]; 2],
-    /// Strengths between particles in the pair loops beyond the core: the fluid pairs';
-    /// walls act through `adhesion`.
-    strengths: [[Real; 3]; 2],
-    /// Square of the core radius and the strength every pair adds within it.
-    core: (Real, Real),
-    /// Strength of the walls on each phase.
-    wall_strength: [Real; 2],
+    strengths: Strengths,
     table: &'a FactorTable,
     cutoff: Real,
-    /// The walls' pair force per unit strength (`None` when no wall attracts).
-    adhesion: Option<&'a Adhesion<D>>,
 }
 
-impl<'a, const D: usize> TwoPhase<'a, D> {
+impl<'a> TwoPhase<'a> {
     pub fn new(
         phase: &'a [u8],
         mass: [Real; 2],
         viscosity: [Real; 2],
         strengths: Strengths,
         table: &'a FactorTable,
-        core_radius: Real,
         cutoff: Real,
-        adhesion: Option<&'a Adhesion<D>>,
     ) -> Self {
         let [a, b] = viscosity;
         let cross = 2.0 * a * b / (a + b);
-        let s = strengths.s;
         Self {
             phase,
             mass,
             viscosity: [[a, cross, a], [cross, b, b]],
-            strengths: [[s[0][0], s[0][1], 0.0], [s[1][0], s[1][1], 0.0]],
-            wall_strength: [s[0][2], s[1][2]],
-            core: (core_radius * core_radius, strengths.core),
+            strengths,
             table,
             cutoff,
-            adhesion,
         }
+    }
+
+    #[inline(always)]
+    fn material(&self, j: usize) -> usize {
+        self.phase.get(j).map_or(2, |&p| p as usize)
     }
 }
 
-impl<const D: usize> Materials<D> for TwoPhase<'_, D> {
+impl Materials for TwoPhase<'_> {
     const PAIR_FORCES: bool = true;
     #[inline(always)]
     fn mass(&self, i: usize) -> Real {
@@ -169,29 +138,20 @@ impl<const D: usize> Materials<D> for TwoPhase<'_, D> {
     }
     #[inline(always)]
     fn pair_viscosity(&self, i: usize, j: usize) -> Real {
-        self.viscosity[self.phase[i] as usize][self.phase[j] as usize]
+        self.viscosity[self.phase[i] as usize][self.material(j)]
     }
     #[inline(always)]
-    fn pair_strength(&self, i: usize, j: usize) -> Real {
-        self.strengths[self.phase[i] as usize][self.phase[j] as usize]
-    }
-    #[inline(always)]
-    fn pair_profile(&self, r2: Real) -> Real {
-        self.table.factor(r2)
-    }
-    #[inline(always)]
-    fn core(&self) -> (Real, Real) {
-        self.core
+    fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real {
+        let s = self.strengths.s[self.material(i)][self.material(j)];
+        if s == 0.0 {
+            0.0
+        } else {
+            s * self.table.factor(r2)
+        }
     }
     #[inline(always)]
     fn pair_cutoff(&self) -> Real {
         self.cutoff
-    }
-    #[inline(always)]
-    fn wall_force(&self, i: usize, x: &Vector<D>, domain: &Domain<D>) -> Vector<D> {
-        self.adhesion.map_or(Vector::<D>::zeros(), |field| {
-            self.wall_strength[self.phase[i] as usize] * field.at(i, x, domain)
-        })
     }
 }
 
@@ -200,7 +160,7 @@ impl<const D: usize> Materials<D> for TwoPhase<'_, D> {
 /// so it is not evaluated again. `far` holds the pairs beyond the kernel support within the
 /// pair-force cutoff (two-phase runs) and a buffer for their force sums.
 #[allow(clippy::too_many_arguments)]
-pub fn accelerations<const D: usize, M: Materials<D>>(
+pub fn accelerations<const D: usize, M: Materials>(
     accel: &mut [Vector<D>],
     scratch: &mut Vec<Vector<D>>,
     kernel_gradients: Option<&[Real]>,
@@ -218,15 +178,10 @@ pub fn accelerations<const D: usize, M: Materials<D>>(
     // particles sample its repulsive core, not by the kernel).
     let reach2 = support2.max(materials.pair_cutoff().powi(2));
     let eta2 = 0.01 * kernel.h * kernel.h;
-    let (core2, core_strength) = materials.core();
-    // Strength of a pair at `r2` beyond the core's: `s` (0 for like pairs and walls).
-    let strength = |s: Real, r2: Real| if r2 < core2 { s + core_strength } else { s };
     let visc_scale = 2.0 / laplacian_factor;
     // Force on i from j; every term is antisymmetric in the pair.
     let term = |i: usize, j: usize, known_dw_r: Option<Real>| {
-        // 0 in single-phase runs, for like pairs and walls; the core lies within the support.
-        let s = materials.pair_strength(i, j);
-        if known_dw_r == Some(0.0) && s == 0.0 && core2 <= support2 {
+        if !M::PAIR_FORCES && known_dw_r == Some(0.0) {
             return None;
         }
         let d = domain.min_image(f.positions[i] - f.positions[j]);
@@ -236,13 +191,10 @@ pub fn accelerations<const D: usize, M: Materials<D>>(
         }
         let mut radial = 0.0;
         if M::PAIR_FORCES {
-            let s = strength(s, r2);
-            if s != 0.0 {
-                radial = s * materials.pair_profile(r2);
+            radial += materials.pair_factor(i, j, r2);
+            if r2 >= support2 {
+                return Some(radial * d);
             }
-        }
-        if r2 >= support2 {
-            return (radial != 0.0).then(|| radial * d);
         }
         let dw_r = known_dw_r.unwrap_or_else(|| kernel.dw_dr_over_r(r2.sqrt()));
         radial -= (f.pressure_over_n2[i] + f.pressure_over_n2[j]) * dw_r;
@@ -257,14 +209,9 @@ pub fn accelerations<const D: usize, M: Materials<D>>(
             let cutoff2 = materials.pair_cutoff().powi(2);
             sums.resize(list.n_fluid(), Vector::<D>::zeros());
             let far_term = |i: usize, j: usize| {
-                let s = materials.pair_strength(i, j);
-                if s == 0.0 && core2 <= support2 {
-                    return None;
-                }
                 let d = domain.min_image(f.positions[i] - f.positions[j]);
                 let r2 = d.norm_squared();
-                let s = strength(s, r2);
-                (r2 < cutoff2 && s != 0.0).then(|| s * materials.pair_profile(r2) * d)
+                (r2 < cutoff2).then(|| materials.pair_factor(i, j, r2) * d)
             };
             list.sum(scratch, sums, anti, far_term);
             sums
@@ -272,9 +219,6 @@ pub fn accelerations<const D: usize, M: Materials<D>>(
         _ => &[],
     };
     let finish = |i: usize, a: &mut Vector<D>| {
-        if M::PAIR_FORCES {
-            *a += materials.wall_force(i, &f.positions[i], domain);
-        }
         if let Some(far) = far_sums.get(i) {
             *a += far;
         }

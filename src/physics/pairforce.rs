@@ -11,21 +11,6 @@
 //! droplet tests that check it: the cleave energy of the same lattice the scenes start from
 //! (half the work to separate two half-lattices), [`lattice_lambda`]. Strengths against the
 //! solid follow from Young's law in the same mean field ([`Strengths::new`]).
-//!
-//! Only differences of strengths matter in the mean field: a radial force added to *every*
-//! pair alike, fluid or wall, sums to zero on a particle with a uniform neighbourhood, so it
-//! changes neither the interfacial tension nor Young's law (on the lattice as in the mean
-//! field). porekit uses this to skip most pairs. Within the repulsive core (`r < r0`, where
-//! the profile changes sign) every pair keeps the strength of the cohesive form above
-//! (`s_00 = s_11 = s`, `s_01 = 0`, walls `s (1 +- cos(theta) / 2)`), so particles keep the
-//! short-range structure of that form; beyond the core, where the profile is attractive,
-//! `s` is taken off every pair: like pairs do not interact, unlike fluid pairs attract with
-//! `-s`, walls with `+-s cos(theta) / 2` (none at 90 deg). The force stays continuous
-//! (the profile is 0 at `r0`), the pair loops skip like pairs beyond the core (most pairs),
-//! and the bulk carries no cohesive virial pressure. Measured against the full cohesive
-//! form on the 2D Young-Laplace test (R = 8, 12, 16): pressure jumps within 1.7 % of
-//! `sigma / R` each (the cohesive form: 4-12 %); taking `s` off within the core too gave
-//! 1-6 %, rising at small R.
 
 use crate::math::Real;
 
@@ -56,18 +41,6 @@ impl PairProfile {
             inv_2e2: 1.0 / (2.0 * e * e),
             inv_2e02: 1.0 / (2.0 * e0 * e0),
         }
-    }
-
-    /// Radius `r0` where the force changes sign (repulsive within): `A psi(r0, e0) =
-    /// psi(r0, e)`, so `r0^2 = 2 e^2 ln(A) / 3` with `e0 = e / 2`.
-    pub fn core_radius(&self) -> Real {
-        self.e * (2.0 * self.amplitude.ln() / 3.0).sqrt()
-    }
-
-    /// The same force cut at `cutoff` instead (tests comparing against the uncut force).
-    #[cfg(test)]
-    pub(crate) fn cut_at(&self, cutoff: Real) -> Self {
-        Self { cutoff, ..*self }
     }
 
     /// `A psi(r, e0) - psi(r, e)` for `r^2 < r_c^2`, else 0: the force per unit strength and
@@ -131,21 +104,6 @@ impl FactorTable {
         let t = x - k as Real;
         self.values[k] + t * (self.values[k + 1] - self.values[k])
     }
-
-    /// Derivative of [`FactorTable::factor`] with respect to `r2` (of the interpolant).
-    #[inline(always)]
-    pub fn slope(&self, r2: Real) -> Real {
-        if r2 >= self.r2max {
-            return 0.0;
-        }
-        let k = (r2 * self.per_r2) as usize;
-        (self.values[k + 1] - self.values[k]) * self.per_r2
-    }
-
-    /// Square of the cutoff beyond which the factor is 0.
-    pub fn cutoff2(&self) -> Real {
-        self.r2max
-    }
 }
 
 /// `lambda` in `sigma = lambda s n^2` for a free surface of a square/cubic lattice of spacing
@@ -169,13 +127,30 @@ pub fn lattice_lambda(profile: &PairProfile, dx: Real, dim: usize) -> Real {
     sigma_per_s * dx.powi(2 * dim as i32)
 }
 
+/// Bulk virial pressure of the pair forces per unit strength on the same lattice (Pa per unit
+/// `s`): `P = (n / (2 D)) sum_j r_ij . F_ij`, `n = dx^-D`. Negative (cohesive); converges to
+/// [`bulk_virial_pressure`] as `dx / e -> 0`.
+pub fn lattice_virial(profile: &PairProfile, dx: Real, dim: usize) -> Real {
+    let reach = (profile.cutoff / dx).ceil() as i64;
+    let mut sum = 0.0;
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            let zs = if dim == 3 { -reach..=reach } else { 0..=0 };
+            for k in zs {
+                let r2 = dx * dx * (i * i + j * j + k * k) as Real;
+                if r2 > 0.0 {
+                    sum += profile.factor(r2) * r2;
+                }
+            }
+        }
+    }
+    sum / (2.0 * dim as Real * dx.powi(dim as i32))
+}
+
 /// Pair strengths between the two fluid phases (0, 1) and the solid (2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Strengths {
-    /// Between materials beyond the core (module note).
     pub s: [[Real; 3]; 3],
-    /// Added to every pair within the core radius.
-    pub core: Real,
 }
 
 impl Strengths {
@@ -183,28 +158,17 @@ impl Strengths {
     /// phase 0) at equilibrium number density `n` (solid at the same density), `lambda` from
     /// [`lattice_lambda`].
     ///
-    /// In the cohesive form both fluids are equally cohesive (`s_00 = s_11 = s`), do not
-    /// attract each other (`s_01 = 0`), and Young's law in the mean field (VALIDATION T2)
-    /// fixes `s_0s - s_1s = s cos(theta)` with `s_0s + s_1s = 2 s`; so `sigma = 2 lambda s n^2`.
-    /// Beyond the core, less `s` (module note).
+    /// Both fluids are equally cohesive (`s_00 = s_11 = s`) and do not attract each other
+    /// (`s_01 = 0`), so `sigma = 2 lambda s n^2`. Young's law in the mean field (VALIDATION T2)
+    /// fixes `s_0s - s_1s = s cos(theta)`; choosing `s_0s + s_1s = 2 s` makes the wall at 90 deg
+    /// look to either fluid like more of itself, so it adds no force on particles near a wall.
     pub fn new(sigma: Real, theta_deg: Real, n: Real, lambda: Real) -> Self {
         let s = sigma / (2.0 * lambda * n * n);
-        let cos = theta_deg.to_radians().cos();
-        // cos(90 deg) rounds to 6e-17: make it 0, so the pair loops skip the walls.
-        let wall = if cos.abs() < 1e-12 {
-            0.0
-        } else {
-            0.5 * s * cos
-        };
+        let c = theta_deg.to_radians().cos();
+        let (s0s, s1s) = (s * (1.0 + 0.5 * c), s * (1.0 - 0.5 * c));
         Self {
-            s: [[0.0, -s, wall], [-s, 0.0, -wall], [wall, -wall, 0.0]],
-            core: s,
+            s: [[s, 0.0, s0s], [0.0, s, s1s], [s0s, s1s, 0.0]],
         }
-    }
-
-    /// Whether the walls attract one phase more than the other (contact angle not 90 deg).
-    pub fn wetting_walls(&self) -> bool {
-        self.s[0][2] != 0.0 || self.s[1][2] != 0.0
     }
 
     /// Interfacial tension these strengths give in the mean field.
@@ -222,12 +186,13 @@ impl Strengths {
 }
 
 /// Everything a two-phase run derives from `sigma`, the contact angle and the cutoff on a
-/// lattice of spacing `dx`: the profile and the strengths.
+/// lattice of spacing `dx`: the profile, the strengths and the bulk pair virial (Pa, negative).
 #[derive(Clone, Debug)]
 pub struct Calibration {
     pub profile: PairProfile,
     pub table: FactorTable,
     pub strengths: Strengths,
+    pub bulk_virial: Real,
 }
 
 impl Calibration {
@@ -239,7 +204,19 @@ impl Calibration {
             profile,
             table: FactorTable::new(&profile),
             strengths,
+            bulk_virial: strengths.s[0][0] * lattice_virial(&profile, dx, dim),
         }
+    }
+}
+
+/// Mean-field bulk virial pressure of the pair forces (Pa; VALIDATION T2, force to infinity):
+/// `P = (n^2 / (2 D)) integral r f(r) d^D r`, negative (cohesive). The EOS background
+/// pressure must exceed its magnitude or the bulk goes into tension.
+pub fn bulk_virial_pressure(profile: &PairProfile, s: Real, n: Real, dim: usize) -> Real {
+    let e = profile.e;
+    match dim {
+        2 => -(std::f64::consts::PI / 2.0) * n * n * s * e.powi(4),
+        _ => -(2.0_f64.sqrt() * std::f64::consts::PI.powf(1.5) / 2.0) * n * n * s * e.powi(5),
     }
 }
 
@@ -262,16 +239,6 @@ mod tests {
             assert!(sum.abs() < 1e-6, "dim {dim}: {sum}");
             assert!(p.factor(0.01) > 0.0 && p.factor(1.5 * 1.5) < 0.0);
             assert_eq!(p.factor(3.5 * 3.5), 0.0);
-        }
-    }
-
-    #[test]
-    fn core_radius_is_where_the_force_changes_sign() {
-        for dim in [2usize, 3] {
-            let p = PairProfile::new(5.0, dim);
-            let r0 = p.core_radius();
-            assert!(p.factor(r0 * r0).abs() < 1e-12, "dim {dim}");
-            assert!(p.factor(0.99 * r0 * r0) > 0.0 && p.factor(1.01 * r0 * r0) < 0.0);
         }
     }
 
@@ -317,6 +284,48 @@ mod tests {
             assert!(
                 (got - want).abs() < 2e-4,
                 "dim {dim} dx/e {dx_over_e}: {got}"
+            );
+        }
+    }
+
+    /// The lattice virial converges to the integral of the cut force, and the integral to
+    /// infinity to the closed form of VALIDATION T2 (`bulk_virial_pressure`).
+    #[test]
+    fn lattice_virial_converges_to_the_mean_field() {
+        for dim in [2usize, 3] {
+            let p = PairProfile::new(3.5, dim);
+            let n: Real = 1.0;
+            // P = (n^2 / (2 D)) integral r f(r) d^D r, f = factor * r, shell area S_D r^(D-1).
+            let shell = if dim == 2 {
+                2.0 * std::f64::consts::PI
+            } else {
+                4.0 * std::f64::consts::PI
+            };
+            let integral = |prof: &PairProfile, r_max: Real| {
+                let dr = 1e-4;
+                let mut sum = 0.0;
+                let mut r = 0.5 * dr;
+                while r < r_max {
+                    sum += prof.factor(r * r) * r * r * shell * r.powi(dim as i32 - 1) * dr;
+                    r += dr;
+                }
+                n * n * sum / (2.0 * dim as Real)
+            };
+            let wide = PairProfile { cutoff: 50.0, ..p };
+            let closed = bulk_virial_pressure(&p, 1.0, n, dim);
+            let uncut = integral(&wide, 20.0);
+            assert!(
+                (uncut / closed - 1.0).abs() < 1e-4,
+                "dim {dim}: {uncut} vs {closed}"
+            );
+            let cut = integral(&p, 3.5);
+            let dx: Real = 0.1;
+            let lattice = lattice_virial(&p, dx, dim) * dx.powi(dim as i32);
+            // lattice_virial is per unit s at n = dx^-D; rescale to n = 1 (P ~ n^2).
+            let lattice = lattice * dx.powi(dim as i32);
+            assert!(
+                (lattice / cut - 1.0).abs() < 0.01,
+                "dim {dim}: {lattice} vs {cut}"
             );
         }
     }

@@ -309,7 +309,6 @@ fn displacement<const D: usize>(
         "converged": outcome.converged,
         "steps": solver.steps,
         "step_seconds": solver.timings,
-        "neighbor_builds": solver.neighbor_builds,
         "simulated_time": solver.time,
         "permeability_m2": k,
         "permeability_mD": k / MILLIDARCY,
@@ -388,7 +387,6 @@ fn steady_state<const D: usize>(
             "converged": out.converged,
             "steps": solver.steps,
             "step_seconds": solver.timings,
-            "neighbor_builds": solver.neighbor_builds,
             "capillary_number": fluids[1].viscosity * ((out.flux[0] + out.flux[1]) / porosity).abs() / s.sigma,
         }));
         points.push(TwoPhaseSample {

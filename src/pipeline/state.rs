@@ -6,8 +6,10 @@ use crate::io::{AttrValue, FieldRef};
 use crate::math::{Real, Vector};
 use crate::scene::Scene;
 use crate::solvers::flow::FlowSolver;
-pub use crate::solvers::flow::SOLID_PHASE;
 use std::path::Path;
+
+/// Phase written for solid particles (fluid particles carry 0 or 1).
+pub const SOLID_PHASE: u8 = 2;
 
 /// Copy of the solver state at one step: the last state that passed the stability checks.
 pub struct Snapshot<const D: usize> {

@@ -15,7 +15,6 @@
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::{CellList, HalfList, NeighborError, NeighborList};
-use crate::physics::adhesion::Adhesion;
 use crate::physics::density::{continuity_rate, number_density, shifting};
 use crate::physics::eos::LinearEos;
 use crate::physics::momentum::{accelerations, pair_factors, Fields, SinglePhase, TwoPhase};
@@ -86,9 +85,6 @@ impl Interface {
         )
     }
 }
-
-/// Phase of solid particles (fluid particles carry 0 or 1).
-pub const SOLID_PHASE: u8 = 2;
 
 /// Mass of fluid particle `i`: by its phase, or phase 0's when there are no phases.
 #[inline(always)]
@@ -167,8 +163,7 @@ pub struct FlowSolver<const D: usize> {
     pub spacing: Real,
     pub eos: LinearEos,
     laplacian_factor: Real,
-    /// Phase of each particle: 0 or 1 for fluid, [`SOLID_PHASE`] for wall particles; empty in
-    /// single-phase runs.
+    /// Phase (0 or 1) of each fluid particle; empty in single-phase runs.
     pub phase: Vec<u8>,
     /// Mass of a phase-0 and a phase-1 particle (kg).
     pub phase_mass: [Real; 2],
@@ -191,12 +186,9 @@ pub struct FlowSolver<const D: usize> {
     /// Fluid pairs once each, with the wall neighbours of each fluid particle, within the
     /// kernel support (+ skin).
     pairs: HalfList,
-    /// Two-phase runs: the fluid pairs beyond `pairs` and within the pair-force cutoff
-    /// (+ skin), which feel only the pair force, and the force sums over them.
+    /// Two-phase runs: the pairs beyond `pairs` and within the pair-force cutoff (+ skin),
+    /// which feel only the pair force, and the force sums over them.
     far_pairs: Option<(HalfList, Vec<Vector<D>>)>,
-    /// Two-phase runs with walls that attract one phase more than the other: their pair
-    /// force, linearised between fits.
-    adhesion: Option<Adhesion<D>>,
     /// Fluid neighbours of each wall particle.
     wall_neighbors: NeighborList,
     scalar_scratch: Vec<Real>,
@@ -231,8 +223,10 @@ impl<const D: usize> FlowSolver<D> {
         let kernel = Kernel::new(scene.kernel, scene.smoothing_length, D);
         let n0 = lattice_number_density(scene.kernel, scene.smoothing_length, scene.spacing, D);
         let mass0 = params.density / n0;
+        // In two-phase runs the EOS background also carries the cohesive pair virial of the
+        // bulk, so `background_pressure` stays the total pressure of fluid at rest and the EOS
+        // pressure never goes negative (tensile instability).
         let mut background = params.background_pressure;
-        let mut phase = phase;
         let (phase_mass, pair) = match &params.interface {
             None => ([mass0; 2], None),
             Some(ifc) => {
@@ -241,11 +235,8 @@ impl<const D: usize> FlowSolver<D> {
                     scene.particles.n_fluid,
                     "one phase per fluid particle"
                 );
-                phase.resize(scene.particles.len(), SOLID_PHASE);
                 let cal = ifc.calibration(scene.spacing, D);
-                // The pair stress inside an interface, about sigma / e, would pull the EOS
-                // pressure there negative (tensile instability) without this offset.
-                background += ifc.sigma / cal.profile.e;
+                background -= cal.bulk_virial;
                 ([mass0, ifc.density / n0], Some(cal))
             }
         };
@@ -290,7 +281,6 @@ impl<const D: usize> FlowSolver<D> {
             fluid_id: (0..p.n_fluid as u32).collect(),
             pairs: HalfList::default(),
             far_pairs: None,
-            adhesion: None,
             wall_neighbors: NeighborList::default(),
             scalar_scratch: Vec::new(),
             vector_scratch: Vec::new(),
@@ -303,10 +293,6 @@ impl<const D: usize> FlowSolver<D> {
             timings: StepTimings::default(),
             params,
         };
-        if let Some(cal) = solver.pair.as_ref().filter(|c| c.strengths.wetting_walls()) {
-            let walls = &solver.positions[solver.n_fluid..];
-            solver.adhesion = Some(Adhesion::new(walls, &solver.domain, &cal.table)?);
-        }
         solver.rebuild_neighbors()?;
         if solver.params.density_method == DensityMethod::Summation {
             solver.sum_number_density();
@@ -327,13 +313,10 @@ impl<const D: usize> FlowSolver<D> {
         self.pairs = HalfList::from_cells(&all, &self.positions, nf);
         if let Some(cal) = &self.pair {
             let reach = cal.profile.cutoff + self.params.skin;
-            let far = CellList::new(&self.positions[..nf], &self.domain, reach)?;
-            let list = HalfList::fluid_shell(&far, &self.positions, nf, radius);
+            let far = CellList::new(&self.positions, &self.domain, reach)?;
+            let list = HalfList::shell(&far, &self.positions, nf, radius);
             let sums = self.far_pairs.take().map_or_else(Vec::new, |f| f.1);
             self.far_pairs = Some((list, sums));
-        }
-        if let Some(adhesion) = &mut self.adhesion {
-            adhesion.refit(&self.positions[..nf]);
         }
         self.wall_neighbors = NeighborList::cross(&fluid_cells, &self.positions[nf..], None);
         self.travelled = 0.0;
@@ -465,9 +448,7 @@ impl<const D: usize> FlowSolver<D> {
                     [self.params.viscosity, ifc.viscosity],
                     cal.strengths,
                     &cal.table,
-                    cal.profile.core_radius(),
                     cal.profile.cutoff,
-                    self.adhesion.as_ref(),
                 );
                 accelerations(
                     &mut self.accel,
@@ -574,7 +555,6 @@ impl<const D: usize> FlowSolver<D> {
             })
             .reduce(|| 0.0, Real::max);
         self.travelled += vmax2.sqrt() * dt;
-        let mut moved = vmax2.sqrt() * dt;
         clock.lap(&mut self.timings.integration);
         if self.params.shifting > 0.0 {
             let max_step = 0.01 * self.kernel.h;
@@ -595,19 +575,12 @@ impl<const D: usize> FlowSolver<D> {
                 smax = smax.max(s.norm_squared());
             }
             self.travelled += smax.sqrt();
-            moved += smax.sqrt();
         }
         clock.lap(&mut self.timings.density);
         if 2.0 * self.travelled > self.params.skin {
             self.rebuild_neighbors()?;
-            clock.lap(&mut self.timings.neighbors);
-        } else if let (Some(adhesion), Some(cal)) = (&mut self.adhesion, &self.pair) {
-            adhesion.travelled += moved;
-            if adhesion.travelled > Adhesion::<D>::REFIT_DISTANCE * cal.profile.e0 {
-                adhesion.refit(&self.positions[..self.n_fluid]);
-            }
-            clock.lap(&mut self.timings.forces);
         }
+        clock.lap(&mut self.timings.neighbors);
         let reuse_gradients = match self.params.density_method {
             DensityMethod::Summation => {
                 self.sum_number_density();

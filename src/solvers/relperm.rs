@@ -105,9 +105,8 @@ pub struct TwoPhaseSpec {
 /// The drive follows from the capillary number, `Ca = mu_0 U / sigma` with the pore velocity
 /// `U = k rho_0 g / (mu_0 phi)`. The sound speed is the largest of the single-phase rules
 /// (Mach, body force, viscosity; `solvers::flow::plan_run`), the capillary rule
-/// `c^2 >= sigma / (rho L delta)` and the rule that the pair stress inside the interface,
-/// about `sigma / e` over its width `e` (the pair profile's), compresses the fluid by at most
-/// 3 %; each for the phase it binds hardest (both share one bulk modulus).
+/// `c^2 >= sigma / (rho L delta)` and the rule that the cohesive pair virial compresses the
+/// fluid by at most 3 %, each for the phase it binds hardest (both share one bulk modulus).
 pub fn plan_two_phase<const D: usize>(
     scene: &Scene<D>,
     spec: &TwoPhaseSpec,
@@ -127,7 +126,7 @@ pub fn plan_two_phase<const D: usize>(
         contact_angle_deg: spec.contact_angle_deg,
         pair_cutoff: spec.pair_cutoff,
     };
-    let width = interface.calibration(scene.spacing, D).profile.e;
+    let virial = interface.calibration(scene.spacing, D).bulk_virial.abs();
     let delta = 0.01;
     let required = |f: &Fluid| {
         let nu = f.viscosity / f.density;
@@ -140,7 +139,7 @@ pub fn plan_two_phase<const D: usize>(
             (g * l / delta).sqrt(),
             2.0 * nu / h,
             (spec.sigma / (f.density * l * delta)).sqrt(),
-            (spec.sigma / (f.density * width * 0.03)).sqrt(),
+            (virial / (f.density * 0.03)).sqrt(),
         ];
         crate::debug!(
             "sound-speed rules for density {}: {rules:?} (l = {l}, k = {k})",
