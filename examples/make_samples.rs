@@ -6,7 +6,7 @@
 //! denser than about 0.38 solid (3D); `overlap` stamps overlapping spheres instead (a Boolean
 //! model, periodic) until the solid fraction reaches `1 - POROSITY`: rock-like porosities of
 //! 0.3-0.5 with a connected pore space.
-use porekit::geometry::packing::{generate, parse_packing};
+use porekit::geometry::packing::{generate, parse_packing, Rng};
 use porekit::geometry::LevelSet;
 use porekit::io::image::{write_png, write_tiff_stack, RawImage};
 use porekit::math::Vector;
@@ -30,6 +30,7 @@ fn main() {
     );
     let spec = parse_packing(&toml, out).unwrap();
     if args.get(4).is_some_and(|a| a == "overlap") {
+        assert!(three_d, "overlap makes 3D images: give OUT.tif");
         let img = RawImage {
             dims: vec![n, n, n],
             data: overlapping_spheres(n, porosity, r, seed),
@@ -83,15 +84,8 @@ fn main() {
 /// Voxels of overlapping spheres (radii 0.6-1.4 `r`, periodic) until the solid fraction is
 /// `1 - porosity`; 255 solid, 0 pore.
 fn overlapping_spheres(n: usize, porosity: f64, r: f64, seed: u64) -> Vec<u16> {
-    let mut state = seed
-        .wrapping_mul(2862933555777941757)
-        .wrapping_add(3037000493);
-    let mut uniform = || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = Rng::new(seed);
+    let mut uniform = || rng.uniform();
     let mut data = vec![0u16; n * n * n];
     let target = ((1.0 - porosity) * data.len() as f64) as usize;
     let mut solid = 0;

@@ -79,17 +79,20 @@ fn laplace_slope(radii: &[Real], jumps: &[Real]) -> Real {
     slope
 }
 
-#[test]
-fn young_laplace_2d() {
-    let radii = [8.0, 12.0, 16.0];
+/// sigma from droplets of `radii`: the slope of `dp` against `1/R` is `(D - 1) sigma`.
+fn laplace_sigma<const D: usize>(radii: &[Real], margin: Real, t_end: Real) -> Real {
     let jumps: Vec<Real> = radii
         .iter()
-        .map(|&r| droplet_pressure_jump::<2>(r, 20.0, 400.0))
+        .map(|&r| droplet_pressure_jump::<D>(r, margin, t_end))
         .collect();
     eprintln!("pressure jumps {jumps:?} at R {radii:?}");
-    // dp = sigma / R in 2D
-    let slope = laplace_slope(&radii, &jumps);
-    assert!((slope - 1.0).abs() < 0.05, "sigma measured {slope}, set 1");
+    laplace_slope(radii, &jumps) / (D - 1) as Real
+}
+
+#[test]
+fn young_laplace_2d() {
+    let sigma = laplace_sigma::<2>(&[8.0, 12.0, 16.0], 20.0, 400.0);
+    assert!((sigma - 1.0).abs() < 0.05, "sigma measured {sigma}, set 1");
 }
 
 /// 3D spheres, `dp = 2 sigma / R`, with a shorter relaxation than in 2D (the pressure jump
@@ -102,13 +105,7 @@ fn young_laplace_2d() {
 /// interface.
 #[test]
 fn young_laplace_3d() {
-    let radii = [8.0, 10.0, 12.0];
-    let jumps: Vec<Real> = radii
-        .iter()
-        .map(|&r| droplet_pressure_jump::<3>(r, 12.0, 30.0))
-        .collect();
-    eprintln!("pressure jumps {jumps:?} at R {radii:?}");
-    let sigma = 0.5 * laplace_slope(&radii, &jumps);
+    let sigma = laplace_sigma::<3>(&[8.0, 10.0, 12.0], 12.0, 30.0);
     assert!((sigma - 1.0).abs() < 0.05, "sigma measured {sigma}, set 1");
 }
 

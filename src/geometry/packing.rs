@@ -1087,12 +1087,12 @@ fn portable_ln(x: f64) -> f64 {
 
 /// xoshiro256** seeded by splitmix64: a small, fast generator with the same stream on every
 /// platform.
-struct Rng {
+pub struct Rng {
     s: [u64; 4],
 }
 
 impl Rng {
-    fn new(seed: u64) -> Self {
+    pub fn new(seed: u64) -> Self {
         let mut x = seed;
         let mut splitmix = || {
             x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
@@ -1120,7 +1120,7 @@ impl Rng {
     }
 
     /// Uniform in [0, 1).
-    fn uniform(&mut self) -> f64 {
+    pub fn uniform(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 

@@ -395,7 +395,7 @@ impl<const D: usize> FlowSolver<D> {
     /// Pressure, wall extrapolation and fluid accelerations at the current state; with
     /// `reuse_gradients`, the kernel gradients of the continuity sweep at these positions.
     fn compute_accelerations(&mut self, reuse_gradients: bool) {
-        let start = Instant::now();
+        let mut clock = Lap(Instant::now());
         let nf = self.n_fluid;
         let eos = self.eos;
         let p = self.pressure[..nf].par_iter_mut();
@@ -424,8 +424,7 @@ impl<const D: usize> FlowSolver<D> {
             &eos,
             &self.params.body_acceleration,
         );
-        self.timings.walls += start.elapsed().as_secs_f64();
-        let start = Instant::now();
+        clock.lap(&mut self.timings.walls);
         let (p_n2, inv_n) = &mut self.pair_factors;
         pair_factors(&self.pressure, &self.number_density, p_n2, inv_n);
         let fields = Fields {
@@ -484,7 +483,7 @@ impl<const D: usize> FlowSolver<D> {
                 );
             }
         }
-        self.timings.forces += start.elapsed().as_secs_f64();
+        clock.lap(&mut self.timings.forces);
     }
 
     /// Largest fluid speed (m/s).
