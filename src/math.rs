@@ -77,9 +77,13 @@ impl<const D: usize> Domain<D> {
         for a in 0..D {
             if self.periodic[a] {
                 let l = self.max[a] - self.min[a];
-                let mut t = (x[a] - self.min[a]).rem_euclid(l);
-                if t >= l {
-                    t = 0.0; // rem_euclid may round up to l
+                let mut t = x[a] - self.min[a];
+                // Inside already for all but the particles crossing the boundary this step.
+                if !(0.0..l).contains(&t) {
+                    t = t.rem_euclid(l);
+                    if t >= l {
+                        t = 0.0; // rem_euclid may round up to l
+                    }
                 }
                 x[a] = self.min[a] + t;
             }

@@ -5,7 +5,7 @@ mod common;
 
 use porekit::math::{Real, Vector};
 use porekit::solvers::flow::{
-    DensityMethod, FlowParams, FlowSolver, Interface, DEFAULT_PAIR_CUTOFF,
+    DensityMethod, FlowParams, FlowSolver, Interface, Sweeps, DEFAULT_PAIR_CUTOFF,
 };
 
 fn two_phase_params<const D: usize>(sigma: Real, theta: Real, c: Real) -> FlowParams<D> {
@@ -18,6 +18,7 @@ fn two_phase_params<const D: usize>(sigma: Real, theta: Real, c: Real) -> FlowPa
         skin: 0.39,
         density_error_limit: 0.2,
         density_method: DensityMethod::Continuity,
+        sweeps: Sweeps::Two,
         shifting: 0.0,
         interface: Some(Interface {
             density: 1.0,

@@ -2,7 +2,7 @@
 
 use super::{positive, read_config};
 use crate::pipeline::flow::FlowSettings;
-use crate::solvers::flow::{DensityMethod, RunSpec};
+use crate::solvers::flow::{DensityMethod, RunSpec, Sweeps};
 use anyhow::{bail, Context};
 use clap::Args;
 use serde::{Deserialize, Serialize};
@@ -51,6 +51,10 @@ pub struct FlowArgs {
     /// Number density by `continuity` (default) or `summation`.
     #[arg(long)]
     pub density_method: Option<String>,
+    /// Sweeps over the pairs per step: 1 (density lagged half a step) or 2; default 1 where
+    /// stable (cell Reynolds number c h / nu <= 2.5), else 2.
+    #[arg(long)]
+    pub sweeps: Option<u32>,
     /// Particle-shifting coefficient (0 disables; 0.5 slows the long-run drift on curved walls); default 0.
     #[arg(long)]
     pub shifting: Option<f64>,
@@ -105,6 +109,12 @@ impl FlowArgs {
             Some("summation") => DensityMethod::Summation,
             Some(other) => bail!("--density-method must be continuity or summation, got {other:?}"),
         };
+        spec.sweeps = match a.sweeps {
+            None => None,
+            Some(1) => Some(Sweeps::One),
+            Some(2) => Some(Sweeps::Two),
+            Some(other) => bail!("--sweeps must be 1 or 2, got {other}"),
+        };
         if let Some(b) = a.shifting {
             if !(0.0..=1.0).contains(&b) {
                 bail!("--shifting must lie in [0, 1], got {b}");
@@ -135,6 +145,7 @@ impl FlowArgs {
             sound_speed: self.sound_speed.or(o.sound_speed),
             background_pressure: self.background_pressure.or(o.background_pressure),
             density_method: self.density_method.or(o.density_method),
+            sweeps: self.sweeps.or(o.sweeps),
             shifting: self.shifting.or(o.shifting),
             vtk: self.vtk || o.vtk,
         }

@@ -179,6 +179,47 @@ impl Kernel {
     }
 }
 
+/// `K` functions of the squared pair distance, tabulated for linear interpolation over
+/// `[0, r2_max)` and zero beyond: a pair loop then reads a row instead of taking a square
+/// root (and, for the viscous factor, a division) per pair, and pairs beyond the range
+/// contribute an exact zero without a branch.
+#[derive(Clone, Debug)]
+pub struct R2Table<const K: usize> {
+    inv_step: Real,
+    /// Row `i`: each function's value at `r2 = i step` and its increment to row `i + 1`;
+    /// the last row is zero (everything at or beyond `r2_max` reads it).
+    rows: Vec<[[Real; 2]; K]>,
+}
+
+impl<const K: usize> R2Table<K> {
+    /// `intervals` rows over `[0, r2_max)` of `f(r2)` (which must vanish at `r2_max` for
+    /// the table to be continuous there).
+    pub fn new(r2_max: Real, intervals: usize, f: impl Fn(Real) -> [Real; K]) -> Self {
+        let step = r2_max / intervals as Real;
+        let values: Vec<[Real; K]> = (0..=intervals).map(|i| f(i as Real * step)).collect();
+        let mut rows: Vec<[[Real; 2]; K]> = values
+            .windows(2)
+            .map(|w| std::array::from_fn(|k| [w[0][k], w[1][k] - w[0][k]]))
+            .collect();
+        rows.push([[0.0; 2]; K]);
+        Self {
+            inv_step: 1.0 / step,
+            rows,
+        }
+    }
+
+    /// The functions at `r2 >= 0`.
+    #[inline(always)]
+    pub fn at(&self, r2: Real) -> [Real; K] {
+        let x = r2 * self.inv_step;
+        // `as` saturates, so huge or infinite `r2` lands on the zero row as well.
+        let i = (x as usize).min(self.rows.len() - 1);
+        let t = (x - i as Real).min(1.0);
+        let row = &self.rows[i];
+        std::array::from_fn(|k| row[k][0] + t * row[k][1])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -236,6 +277,34 @@ mod tests {
                 );
             }
             assert_eq!(k.w(k.support * 1.0001), 0.0);
+        }
+    }
+
+    /// The tabulated gradient factor `(dW/dr)/r` against the closed form, relative to its
+    /// value at `r = 0.3 h`: within 1.2e-5 from there (no pair comes closer; the error, from
+    /// the curvature of `sqrt(r2)`, peaks at the low end) and 2.5e-6 from `0.5 h` to the
+    /// support, with 2048 intervals; exactly 0 beyond.
+    #[test]
+    fn r2_table_interpolates_within_bound() {
+        for kind in KINDS {
+            let k = Kernel::new(kind, 1.3, 2);
+            let r2max = k.support * k.support;
+            let table = R2Table::new(r2max, 2048, |r2| [k.dw_dr_over_r(r2.sqrt())]);
+            let peak = k.dw_dr_over_r(0.3 * k.h).abs();
+            let (mut worst, mut worst_far): (Real, Real) = (0.0, 0.0);
+            for i in 0..10_000 {
+                let r = 0.3 * k.h + (k.support - 0.3 * k.h) * i as Real / 10_000.0;
+                let err = (table.at(r * r)[0] - k.dw_dr_over_r(r)).abs() / peak;
+                worst = worst.max(err);
+                if r >= 0.5 * k.h {
+                    worst_far = worst_far.max(err);
+                }
+            }
+            assert!(worst < 1.2e-5, "{kind:?}: worst relative error {worst:e}");
+            assert!(worst_far < 2.5e-6, "{kind:?}: beyond 0.5 h {worst_far:e}");
+            assert!(table.at(r2max)[0].abs() < 1e-12 * peak);
+            assert_eq!(table.at(1.5 * r2max)[0], 0.0);
+            assert_eq!(table.at(Real::INFINITY)[0], 0.0);
         }
     }
 

@@ -13,11 +13,17 @@ use super::{CellList, NeighborList};
 use crate::math::{Real, Vector};
 use rayon::prelude::*;
 
-/// A quantity summed over pairs: a scalar or a vector.
+/// A quantity summed over pairs: a scalar, a vector, or a pair of them summed in one sweep.
+///
+/// A pair term is a function of `x_i - x_j` and of differences of particle fields, so a
+/// scalar term is symmetric in the pair (number density, continuity rate) and a vector term,
+/// directed along `x_i - x_j` or a field difference, is antisymmetric (forces, concentration
+/// gradients): [`PairSum::partner`] gives `t_ji` from `t_ij`.
 pub trait PairSum: Copy + Send + Sync {
     fn zero() -> Self;
     fn add(&mut self, other: Self);
-    fn sub(&mut self, other: Self);
+    /// The second particle's term `t_ji`.
+    fn partner(self) -> Self;
 }
 
 impl PairSum for Real {
@@ -30,8 +36,8 @@ impl PairSum for Real {
         *self += other;
     }
     #[inline(always)]
-    fn sub(&mut self, other: Self) {
-        *self -= other;
+    fn partner(self) -> Self {
+        self
     }
 }
 
@@ -45,18 +51,25 @@ impl<const D: usize> PairSum for Vector<D> {
         *self += other;
     }
     #[inline(always)]
-    fn sub(&mut self, other: Self) {
-        *self -= other;
+    fn partner(self) -> Self {
+        -self
     }
 }
 
-/// How a pair's term reaches its second particle.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Symmetry {
-    /// `t_ji = t_ij` (number density, continuity rate).
-    Symmetric,
-    /// `t_ji = -t_ij` (forces, concentration gradients).
-    Antisymmetric,
+impl<A: PairSum, B: PairSum> PairSum for (A, B) {
+    #[inline(always)]
+    fn zero() -> Self {
+        (A::zero(), B::zero())
+    }
+    #[inline(always)]
+    fn add(&mut self, other: Self) {
+        self.0.add(other.0);
+        self.1.add(other.1);
+    }
+    #[inline(always)]
+    fn partner(self) -> Self {
+        (self.0.partner(), self.1.partner())
+    }
 }
 
 /// Queries `start..end` write to buffer entries `start..reach`.
@@ -155,15 +168,14 @@ impl HalfList {
 
     /// `out[i] = sum_j t_ij` over all neighbours `j` of each fluid particle `i` (fluid and
     /// wall), where `term(i, j)` gives `t_ij` for `i < j` (or `None` for no interaction) and
-    /// `symmetry` gives `t_ji` from it. `scratch` is reused between calls.
+    /// [`PairSum::partner`] gives `t_ji` from it. `scratch` is reused between calls.
     pub fn sum<T: PairSum>(
         &self,
         scratch: &mut Vec<T>,
         out: &mut [T],
-        symmetry: Symmetry,
         term: impl Fn(usize, usize) -> Option<T> + Sync,
     ) {
-        self.sum_then(scratch, out, symmetry, term, |_, _| {});
+        self.sum_then(scratch, out, term, |_, _| {});
     }
 
     /// [`HalfList::sum`], then `finish(i, &mut out[i])` on each complete sum (in the same
@@ -172,115 +184,25 @@ impl HalfList {
         &self,
         scratch: &mut Vec<T>,
         out: &mut [T],
-        symmetry: Symmetry,
         term: impl Fn(usize, usize) -> Option<T> + Sync,
         finish: impl Fn(usize, &mut T) + Sync,
     ) {
-        let mut none = vec![(); self.list.indices.len()];
-        self.sweep(
-            scratch,
-            out,
-            symmetry,
-            &mut none,
-            |i, j, _, _| term(i, j),
-            finish,
-        );
-    }
-
-    /// [`HalfList::sum_then`] that also has `term` write one record per list entry
-    /// (`records[e]` for the pair at `list.indices[e]`; `term` must write every record, as
-    /// they keep old values otherwise), for a later sweep over the same pairs to reuse
-    /// ([`HalfList::sum_replayed`]).
-    pub fn sum_recorded<T: PairSum, E: Send + Default + Clone>(
-        &self,
-        scratch: &mut Vec<T>,
-        out: &mut [T],
-        symmetry: Symmetry,
-        records: &mut Vec<E>,
-        term: impl Fn(usize, usize, &mut E) -> Option<T> + Sync,
-        finish: impl Fn(usize, &mut T) + Sync,
-    ) {
-        records.resize(self.list.indices.len(), E::default());
-        let term = |i, j, _, record: &mut E| term(i, j, record);
-        self.sweep(scratch, out, symmetry, records, term, finish);
-    }
-
-    /// [`HalfList::sum_then`] with `term` reading each pair's record from
-    /// [`HalfList::sum_recorded`].
-    pub fn sum_replayed<T: PairSum, E: Sync>(
-        &self,
-        scratch: &mut Vec<T>,
-        out: &mut [T],
-        symmetry: Symmetry,
-        records: &[E],
-        term: impl Fn(usize, usize, &E) -> Option<T> + Sync,
-        finish: impl Fn(usize, &mut T) + Sync,
-    ) {
-        assert_eq!(
-            records.len(),
-            self.list.indices.len(),
-            "one record per pair"
-        );
-        let mut none = vec![(); records.len()];
-        let term = |i, j, e: usize, _: &mut ()| term(i, j, &records[e]);
-        self.sweep(scratch, out, symmetry, &mut none, term, finish);
-    }
-
-    /// The sweep behind the sums: blocks of queries in parallel, each adding into its own
-    /// buffer, `term(i, j, e, &mut entries[e])` seeing the pair's list entry `e`; then the
-    /// buffers added in block order.
-    fn sweep<T: PairSum, E: Send>(
-        &self,
-        scratch: &mut Vec<T>,
-        out: &mut [T],
-        symmetry: Symmetry,
-        entries: &mut [E],
-        term: impl Fn(usize, usize, usize, &mut E) -> Option<T> + Sync,
-        finish: impl Fn(usize, &mut T) + Sync,
-    ) {
         assert_eq!(out.len(), self.n_fluid, "one sum per fluid particle");
-        // Each block clears its own buffer, in parallel.
         scratch.resize(self.buffer_len, T::zero());
-        let mut buffers: Vec<(&mut [T], &mut [E])> = Vec::with_capacity(self.blocks.len());
-        let (mut rest, mut rest_entries) = (scratch.as_mut_slice(), entries);
+        let mut buffers: Vec<&mut [T]> = Vec::with_capacity(self.blocks.len());
+        let mut rest = scratch.as_mut_slice();
         for b in &self.blocks {
             let (head, tail) = rest.split_at_mut(b.reach - b.start);
-            let count = self.list.offsets[b.end] - self.list.offsets[b.start];
-            let (e_head, e_tail) = rest_entries.split_at_mut(count);
-            buffers.push((head, e_head));
+            buffers.push(head);
             rest = tail;
-            rest_entries = e_tail;
         }
-        let n_fluid = self.n_fluid;
+        // Each block clears and fills its own buffer, in parallel.
         buffers
             .par_iter_mut()
             .zip(&self.blocks)
-            .for_each(|((buf, entries), b)| {
-                buf.fill(T::zero());
-                let first = self.list.offsets[b.start];
-                for i in b.start..b.end {
-                    let mut own = T::zero();
-                    let (lo, hi) = (self.list.offsets[i], self.list.offsets[i + 1]);
-                    let pairs = self.list.indices[lo..hi].iter();
-                    let records = &mut entries[lo - first..hi - first];
-                    for (e, (&j, entry)) in (lo..hi).zip(pairs.zip(records)) {
-                        let j = j as usize;
-                        if let Some(t) = term(i, j, e, entry) {
-                            own.add(t);
-                            if j < n_fluid {
-                                let to_j = &mut buf[j - b.start];
-                                match symmetry {
-                                    Symmetry::Symmetric => to_j.add(t),
-                                    Symmetry::Antisymmetric => to_j.sub(t),
-                                }
-                            }
-                        }
-                    }
-                    buf[i - b.start].add(own);
-                }
-            });
+            .for_each(|(buf, b)| self.sum_block(b, buf, &term));
         // Add the buffers into the output in block order, one output block per task.
-        let buffers: Vec<&[T]> = buffers.into_iter().map(|(b, _)| &*b).collect();
+        let buffers: Vec<&[T]> = buffers.into_iter().map(|b| &*b).collect();
         out.par_chunks_mut(self.block_size().max(1))
             .enumerate()
             .for_each(|(c, chunk)| {
@@ -299,6 +221,30 @@ impl HalfList {
                     finish(lo + k, x);
                 }
             });
+    }
+
+    /// The pair sums of one block's queries into its buffer (cleared first).
+    fn sum_block<T: PairSum, F: Fn(usize, usize) -> Option<T>>(
+        &self,
+        b: &Block,
+        buf: &mut [T],
+        term: &F,
+    ) {
+        buf.fill(T::zero());
+        let n_fluid = self.n_fluid;
+        for i in b.start..b.end {
+            let mut own = T::zero();
+            for &j in self.list.of(i) {
+                let j = j as usize;
+                if let Some(t) = term(i, j) {
+                    own.add(t);
+                    if j < n_fluid {
+                        buf[j - b.start].add(t.partner());
+                    }
+                }
+            }
+            buf[i - b.start].add(own);
+        }
     }
 }
 
@@ -348,8 +294,8 @@ mod tests {
         };
         let mut s = vec![0.0; n_fluid];
         let mut v = vec![Vector::<2>::zeros(); n_fluid];
-        half.sum(&mut Vec::new(), &mut s, Symmetry::Symmetric, sym);
-        half.sum(&mut Vec::new(), &mut v, Symmetry::Antisymmetric, anti);
+        half.sum(&mut Vec::new(), &mut s, sym);
+        half.sum(&mut Vec::new(), &mut v, anti);
         for i in 0..n_fluid {
             let (mut es, mut ev) = (0.0, Vector::<2>::zeros());
             for &j in full.of(i) {
@@ -385,7 +331,7 @@ mod tests {
         let term = |i: usize, j: usize| Some(domain.min_image(pts[i] - pts[j]) * (1.0 + i as Real));
         let run = || {
             let mut v = vec![Vector::<2>::zeros(); n];
-            half.sum(&mut Vec::new(), &mut v, Symmetry::Antisymmetric, term);
+            half.sum(&mut Vec::new(), &mut v, term);
             v
         };
         let one = rayon::ThreadPoolBuilder::new()

@@ -2,7 +2,8 @@
 
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
-use crate::neighbors::{HalfList, Symmetry};
+use crate::neighbors::HalfList;
+use crate::physics::PairKernels;
 
 /// Number density of the fluid particles `0..out.len()` (1/m^D).
 pub fn number_density<const D: usize>(
@@ -19,45 +20,45 @@ pub fn number_density<const D: usize>(
         let r2 = domain.min_image(positions[i] - positions[j]).norm_squared();
         (r2 < r2max).then(|| kernel.w(r2.sqrt()))
     };
-    neighbors.sum_then(scratch, out, Symmetry::Symmetric, term, |_, n| *n += w0);
+    neighbors.sum_then(scratch, out, term, |_, n| *n += w0);
 }
 
 /// Continuity equation in number-density form: `dn_i/dt = sum_j (v_i - v_j) . grad_i W_ij`,
 /// with wall neighbours at their prescribed (zero) velocity. Unlike summation, it is blind to
 /// how the particles happen to be arranged, so a relaxed, slightly irregular wall layer does
-/// not create spurious pressure. `velocity` covers fluid particles only. Each pair's
-/// `(dW/dr)/r` is left in `kernel_gradients` (0 outside the support), one per list entry,
-/// for the momentum sweep at the same positions.
-#[allow(clippy::too_many_arguments)]
+/// not create spurious pressure. `velocity` covers fluid particles only.
 pub fn continuity_rate<const D: usize>(
     out: &mut [Real],
     scratch: &mut Vec<Real>,
-    kernel_gradients: &mut Vec<Real>,
     positions: &[Vector<D>],
     velocity: &[Vector<D>],
     neighbors: &HalfList,
-    kernel: &Kernel,
+    kernels: &PairKernels,
     domain: &Domain<D>,
 ) {
-    let r2max = kernel.support * kernel.support;
-    let n_fluid = velocity.len();
-    let term = |i: usize, j: usize, dw_r: &mut Real| {
+    let term = |i: usize, j: usize| {
         let d = domain.min_image(positions[i] - positions[j]);
-        let r2 = d.norm_squared();
-        if r2 >= r2max || r2 == 0.0 {
-            *dw_r = 0.0;
-            return None;
-        }
-        let dv = if j < n_fluid {
-            velocity[i] - velocity[j]
-        } else {
-            velocity[i]
-        };
-        *dw_r = kernel.dw_dr_over_r(r2.sqrt());
-        Some(dv.dot(&d) * *dw_r)
+        let [dw_r, _] = kernels.at(d.norm_squared());
+        Some(continuity_term(i, j, velocity, d, dw_r))
     };
-    let sym = Symmetry::Symmetric;
-    neighbors.sum_recorded(scratch, out, sym, kernel_gradients, term, |_, _| {});
+    neighbors.sum(scratch, out, term);
+}
+
+/// The continuity equation's pair term `(v_i - v_j) . x_ij (dW/dr)/r` (shared with the
+/// one-sweep momentum sweep); `j` beyond `velocity` is a wall particle at rest.
+#[inline(always)]
+pub fn continuity_term<const D: usize>(
+    i: usize,
+    j: usize,
+    velocity: &[Vector<D>],
+    d: Vector<D>,
+    dw_r: Real,
+) -> Real {
+    let dv = match velocity.get(j) {
+        Some(vj) => velocity[i] - vj,
+        None => velocity[i],
+    };
+    dv.dot(&d) * dw_r
 }
 
 /// Particle shifting (Lind et al. 2012, in the Fickian form): `dx_i = -beta h^2 grad C_i`,
@@ -93,5 +94,5 @@ pub fn shifting<const D: usize>(
             step
         };
     };
-    neighbors.sum_then(scratch, out, Symmetry::Antisymmetric, term, cap);
+    neighbors.sum_then(scratch, out, term, cap);
 }

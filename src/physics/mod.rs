@@ -8,8 +8,48 @@ pub mod momentum;
 pub mod pairforce;
 pub mod wall;
 
-use crate::kernel::{Kernel, KernelKind};
+use crate::kernel::{Kernel, KernelKind, R2Table};
 use crate::math::Real;
+
+/// Regulariser of the Morris viscous term, `eta^2 = 0.01 h^2` (m^2).
+pub fn viscous_eta2(h: Real) -> Real {
+    0.01 * h * h
+}
+
+/// Intervals of the pair-kernel table: 64 KB, and within 1.2e-5 of the closed form
+/// (`kernel::tests`).
+const PAIR_KERNEL_INTERVALS: usize = 2048;
+
+/// The kernel factors of the pair terms as functions of `r2 = |x_i - x_j|^2`, tabulated
+/// once per run (`kernel::R2Table`): the gradient factor `(dW/dr)/r` and the Morris viscous
+/// factor `(dW/dr)/r * r2 / (r2 + eta^2)`; both zero beyond the support.
+#[derive(Clone, Debug)]
+pub struct PairKernels {
+    table: R2Table<2>,
+    pub support2: Real,
+}
+
+impl PairKernels {
+    pub fn new(kernel: &Kernel) -> Self {
+        let support2 = kernel.support * kernel.support;
+        let eta2 = viscous_eta2(kernel.h);
+        let table = R2Table::new(support2, PAIR_KERNEL_INTERVALS, |r2| {
+            let dw_r = if r2 > 0.0 {
+                kernel.dw_dr_over_r(r2.sqrt())
+            } else {
+                kernel.dw_dr_over_r(Real::MIN_POSITIVE)
+            };
+            [dw_r, dw_r * r2 / (r2 + eta2)]
+        });
+        Self { table, support2 }
+    }
+
+    /// `[(dW/dr)/r, viscous factor]` at `r2`.
+    #[inline(always)]
+    pub fn at(&self, r2: Real) -> [Real; 2] {
+        self.table.at(r2)
+    }
+}
 
 /// Rest number density of a perfect square/cubic lattice of spacing `dx` (1/m^D): the
 /// discrete kernel sum, self included (1 % above 1/dx^D for Wendland C2 at h = 1.3 dx,
@@ -45,7 +85,7 @@ fn for_each_lattice_offset(reach: Real, dx: Real, dim: usize, mut f: impl FnMut(
 pub fn lattice_laplacian_factor(kind: KernelKind, h: Real, dx: Real, dim: usize) -> Real {
     let k = Kernel::new(kind, h, dim);
     let n0 = lattice_number_density(kind, h, dx, dim);
-    let eta2 = 0.01 * h * h;
+    let eta2 = viscous_eta2(h);
     let mut sum = 0.0;
     for_each_lattice_offset(k.support, dx, dim, |r, y| {
         if r > 0.0 {

@@ -12,10 +12,11 @@
 //! (`physics::pairforce`), present only in two-phase runs: [`Materials::PAIR_FORCES`] is a
 //! constant, so single-phase runs compile to a loop without it.
 
-use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
-use crate::neighbors::{HalfList, Symmetry};
+use crate::neighbors::HalfList;
+use crate::physics::density::continuity_term;
 use crate::physics::pairforce::{FactorTable, Strengths};
+use crate::physics::PairKernels;
 use rayon::prelude::*;
 
 /// Per-particle fields the momentum equation reads, over all particles (fluid then wall).
@@ -155,80 +156,148 @@ impl Materials for TwoPhase<'_> {
     }
 }
 
-/// Acceleration of each fluid particle `0..accel.len()` (m/s^2). `kernel_gradients`, when
-/// given, holds each pair's `(dW/dr)/r` at the current positions (from the continuity sweep),
-/// so it is not evaluated again. `far` holds the pairs beyond the kernel support within the
-/// pair-force cutoff (two-phase runs) and a buffer for their force sums.
+/// The momentum equation's pair term, shared by the sweeps below.
+struct PairTerm<'a, 'f, const D: usize, M> {
+    f: &'a Fields<'f, D>,
+    materials: &'a M,
+    kernels: &'a PairKernels,
+    /// Squared reach of any term: the kernel support or, beyond it, the pair force's cutoff
+    /// (set by how finely the particles sample its repulsive core, not by the kernel).
+    reach2: Real,
+    visc_scale: Real,
+}
+
+impl<'a, 'f, const D: usize, M: Materials> PairTerm<'a, 'f, D, M> {
+    fn new(
+        f: &'a Fields<'f, D>,
+        materials: &'a M,
+        kernels: &'a PairKernels,
+        laplacian_factor: Real,
+    ) -> Self {
+        Self {
+            f,
+            materials,
+            kernels,
+            reach2: kernels.support2.max(materials.pair_cutoff().powi(2)),
+            visc_scale: 2.0 / laplacian_factor,
+        }
+    }
+
+    /// Force on `i` from `j` at separation `d` (`r2 = |d|^2`), with the pair kernels at
+    /// `r2` (zero beyond the support).
+    #[inline(always)]
+    fn force(&self, i: usize, j: usize, d: Vector<D>, r2: Real, k: [Real; 2]) -> Vector<D> {
+        let f = self.f;
+        let [dw_r, visc_w] = k;
+        let mut radial = 0.0;
+        if M::PAIR_FORCES && r2 < self.reach2 {
+            radial += self.materials.pair_factor(i, j, r2);
+            if r2 >= self.kernels.support2 {
+                return radial * d;
+            }
+        }
+        radial -= (f.pressure_over_n2[i] + f.pressure_over_n2[j]) * dw_r;
+        let inv_nn = f.inverse_number_density[i] * f.inverse_number_density[j];
+        let visc = self.visc_scale * self.materials.pair_viscosity(i, j) * visc_w * inv_nn;
+        radial * d + visc * (f.velocity[i] - f.velocity[j])
+    }
+
+    /// Pair forces alone over `far` (the pairs beyond the support within the pair-force
+    /// cutoff), into its buffer; empty without pair forces.
+    fn far_sums<'s>(
+        &self,
+        far: Option<(&HalfList, &'s mut Vec<Vector<D>>)>,
+        scratch: &mut Vec<Vector<D>>,
+        domain: &Domain<D>,
+    ) -> &'s [Vector<D>] {
+        match far {
+            Some((list, sums)) if M::PAIR_FORCES => {
+                let cutoff2 = self.materials.pair_cutoff().powi(2);
+                sums.resize(list.n_fluid(), Vector::<D>::zeros());
+                let (pos, materials) = (self.f.positions, self.materials);
+                let far_term = |i: usize, j: usize| {
+                    let d = domain.min_image(pos[i] - pos[j]);
+                    let r2 = d.norm_squared();
+                    (r2 < cutoff2).then(|| materials.pair_factor(i, j, r2) * d)
+                };
+                list.sum(scratch, sums, far_term);
+                sums
+            }
+            _ => &mut [],
+        }
+    }
+
+    /// Force sum on `i` (with its far part) to acceleration.
+    #[inline(always)]
+    fn acceleration(
+        &self,
+        i: usize,
+        force: Vector<D>,
+        far: &[Vector<D>],
+        g: &Vector<D>,
+    ) -> Vector<D> {
+        let force = far.get(i).map_or(force, |far| force + far);
+        force / self.materials.mass(i) + g
+    }
+}
+
+/// Acceleration of each fluid particle `0..accel.len()` (m/s^2). `far` holds the pairs beyond
+/// the kernel support within the pair-force cutoff (two-phase runs) and a buffer for their
+/// force sums.
 #[allow(clippy::too_many_arguments)]
 pub fn accelerations<const D: usize, M: Materials>(
     accel: &mut [Vector<D>],
     scratch: &mut Vec<Vector<D>>,
-    kernel_gradients: Option<&[Real]>,
     far: Option<(&HalfList, &mut Vec<Vector<D>>)>,
     f: &Fields<'_, D>,
     materials: &M,
     neighbors: &HalfList,
-    kernel: &Kernel,
+    kernels: &PairKernels,
     domain: &Domain<D>,
     laplacian_factor: Real,
     body_acceleration: &Vector<D>,
 ) {
-    let support2 = kernel.support * kernel.support;
-    // The pair force may reach beyond the kernel (its cutoff is set by how finely the
-    // particles sample its repulsive core, not by the kernel).
-    let reach2 = support2.max(materials.pair_cutoff().powi(2));
-    let eta2 = 0.01 * kernel.h * kernel.h;
-    let visc_scale = 2.0 / laplacian_factor;
-    // Force on i from j; every term is antisymmetric in the pair.
-    let term = |i: usize, j: usize, known_dw_r: Option<Real>| {
-        if !M::PAIR_FORCES && known_dw_r == Some(0.0) {
-            return None;
-        }
+    let pt = PairTerm::new(f, materials, kernels, laplacian_factor);
+    let term = |i: usize, j: usize| {
         let d = domain.min_image(f.positions[i] - f.positions[j]);
         let r2 = d.norm_squared();
-        if r2 >= reach2 || r2 == 0.0 {
-            return None;
-        }
-        let mut radial = 0.0;
-        if M::PAIR_FORCES {
-            radial += materials.pair_factor(i, j, r2);
-            if r2 >= support2 {
-                return Some(radial * d);
-            }
-        }
-        let dw_r = known_dw_r.unwrap_or_else(|| kernel.dw_dr_over_r(r2.sqrt()));
-        radial -= (f.pressure_over_n2[i] + f.pressure_over_n2[j]) * dw_r;
-        let inv_nn = f.inverse_number_density[i] * f.inverse_number_density[j];
-        let visc = visc_scale * materials.pair_viscosity(i, j) * r2 * dw_r * inv_nn / (r2 + eta2);
-        Some(radial * d + visc * (f.velocity[i] - f.velocity[j]))
+        Some(pt.force(i, j, d, r2, kernels.at(r2)))
     };
-    let anti = Symmetry::Antisymmetric;
-    // Pair forces alone beyond the support.
-    let far_sums: &[Vector<D>] = match far {
-        Some((list, sums)) if M::PAIR_FORCES => {
-            let cutoff2 = materials.pair_cutoff().powi(2);
-            sums.resize(list.n_fluid(), Vector::<D>::zeros());
-            let far_term = |i: usize, j: usize| {
-                let d = domain.min_image(f.positions[i] - f.positions[j]);
-                let r2 = d.norm_squared();
-                (r2 < cutoff2).then(|| materials.pair_factor(i, j, r2) * d)
-            };
-            list.sum(scratch, sums, anti, far_term);
-            sums
-        }
-        _ => &[],
+    let far_sums = pt.far_sums(far, scratch, domain);
+    let finish =
+        |i: usize, a: &mut Vector<D>| *a = pt.acceleration(i, *a, far_sums, body_acceleration);
+    neighbors.sum_then(scratch, accel, term, finish)
+}
+
+/// [`accelerations`] and the continuity rate `dn_i/dt` (`physics::density::continuity_rate`)
+/// in one sweep over the pairs, both from the same fields: `out[i] = (dn_i/dt, a_i)`. The
+/// one-sweep step uses it (`solvers::flow`).
+#[allow(clippy::too_many_arguments)]
+pub fn continuity_and_accelerations<const D: usize, M: Materials>(
+    out: &mut [(Real, Vector<D>)],
+    scratch: &mut Vec<(Real, Vector<D>)>,
+    far: Option<(&HalfList, &mut Vec<Vector<D>>)>,
+    f: &Fields<'_, D>,
+    materials: &M,
+    neighbors: &HalfList,
+    kernels: &PairKernels,
+    domain: &Domain<D>,
+    laplacian_factor: Real,
+    body_acceleration: &Vector<D>,
+) {
+    let pt = PairTerm::new(f, materials, kernels, laplacian_factor);
+    let fluid_velocity = &f.velocity[..neighbors.n_fluid()];
+    let term = |i: usize, j: usize| {
+        let d = domain.min_image(f.positions[i] - f.positions[j]);
+        let r2 = d.norm_squared();
+        let k = kernels.at(r2);
+        let rate = continuity_term(i, j, fluid_velocity, d, k[0]);
+        Some((rate, pt.force(i, j, d, r2, k)))
     };
-    let finish = |i: usize, a: &mut Vector<D>| {
-        if let Some(far) = far_sums.get(i) {
-            *a += far;
-        }
-        *a = *a / materials.mass(i) + body_acceleration;
+    let mut far_scratch = Vec::new();
+    let far_sums = pt.far_sums(far, &mut far_scratch, domain);
+    let finish = |i: usize, (_, a): &mut (Real, Vector<D>)| {
+        *a = pt.acceleration(i, *a, far_sums, body_acceleration)
     };
-    match kernel_gradients {
-        Some(g) => {
-            let term = |i, j, &dw_r: &Real| term(i, j, Some(dw_r));
-            neighbors.sum_replayed(scratch, accel, anti, g, term, finish)
-        }
-        None => neighbors.sum_then(scratch, accel, anti, |i, j| term(i, j, None), finish),
-    }
+    neighbors.sum_then(scratch, out, term, finish);
 }

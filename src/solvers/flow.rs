@@ -2,9 +2,12 @@
 //!
 //! One step (kick-drift-kick, one force evaluation): `v += dt/2 a`, `x += dt v`, then
 //! number density, EOS pressure, wall extrapolation and accelerations at the new positions,
-//! `v += dt/2 a`. Wall particles are frozen; the only work on them is the extrapolation.
-//! Neighbour lists (radius = support + skin) are rebuilt only after the fastest particle
-//! could have moved half the skin. Each fluid pair is listed once (`neighbors::HalfList`);
+//! `v += dt/2 a`. With the continuity equation the density comes from a sweep over the pairs
+//! before the momentum sweep, or, where the cell Reynolds number allows, from the same sweep
+//! with the density lagged half a step ([`Sweeps`]). Wall particles are frozen; the only work
+//! on them is the extrapolation. Neighbour lists (radius = support + skin, the skin sized for
+//! the expected Mach number) are rebuilt only after the fastest particle could have moved half
+//! the skin. Each fluid pair is listed once (`neighbors::HalfList`);
 //! at each rebuild the fluid particles are renumbered in cell order, so neighbours sit close
 //! in memory. [`FlowSolver::fluid_id`] maps the current numbering to the scene's.
 //!
@@ -17,10 +20,13 @@ use crate::math::{Domain, Real, Vector};
 use crate::neighbors::{CellList, HalfList, NeighborError, NeighborList};
 use crate::physics::density::{continuity_rate, number_density, shifting};
 use crate::physics::eos::LinearEos;
-use crate::physics::momentum::{accelerations, pair_factors, Fields, SinglePhase, TwoPhase};
+use crate::physics::momentum::{
+    accelerations, continuity_and_accelerations, pair_factors, Fields, Materials, SinglePhase,
+    TwoPhase,
+};
 use crate::physics::pairforce::Calibration;
 use crate::physics::wall::{extrapolate, WallState};
-use crate::physics::{lattice_laplacian_factor, lattice_number_density};
+use crate::physics::{lattice_laplacian_factor, lattice_number_density, PairKernels};
 use crate::scene::Scene;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -44,6 +50,8 @@ pub struct FlowParams<const D: usize> {
     pub density_error_limit: Real,
     /// How the fluid number density is obtained.
     pub density_method: DensityMethod,
+    /// Sweeps over the pairs per step (continuity runs).
+    pub sweeps: Sweeps,
     /// Particle-shifting coefficient beta (0 disables shifting).
     pub shifting: Real,
     /// The second fluid and the interface (two-phase runs); `density` and `viscosity` above
@@ -102,6 +110,36 @@ pub enum DensityMethod {
     Continuity,
 }
 
+/// Sweeps over the pairs per step with the continuity equation.
+///
+/// `Two`: the density is advanced with the half-kicked velocities (continuity sweep) before
+/// the pressure they imply drives the momentum sweep; stable at every cell Reynolds number
+/// `Re_h = c h / nu` under the time-step rule. `One`: one sweep gives both rates from the
+/// same state, and the density is half-kicked with the last sweep's rate before it (as
+/// LAMMPS' `fix sph`); about half the work, but with the pressure lagging the density the
+/// acoustic modes grow unless viscosity damps them: stable only up to [`ONE_SWEEP_MAX_RE_H`]
+/// (`pipelines/peers/lag_stability.py`, and `tests/flow_stability.rs`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Sweeps {
+    One,
+    Two,
+}
+
+/// Largest cell Reynolds number `c h / nu` at which the one-sweep step is chosen.
+pub const ONE_SWEEP_MAX_RE_H: Real = 2.5;
+
+impl Sweeps {
+    /// The cheaper scheme that is stable at cell Reynolds number `re_h`.
+    pub fn for_cell_reynolds(re_h: Real) -> Self {
+        if re_h <= ONE_SWEEP_MAX_RE_H {
+            Sweeps::One
+        } else {
+            Sweeps::Two
+        }
+    }
+}
+
 impl<const D: usize> FlowParams<D> {
     pub fn kinematic_viscosity(&self) -> Real {
         self.viscosity / self.density
@@ -144,6 +182,45 @@ pub struct StepTimings {
     pub integration: Real,
 }
 
+/// The pair lists and constants of a momentum sweep.
+struct MomentumSweep<'a, const D: usize> {
+    neighbors: &'a HalfList,
+    kernels: &'a PairKernels,
+    domain: &'a Domain<D>,
+    far: Option<(&'a HalfList, &'a mut Vec<Vector<D>>)>,
+    laplacian_factor: Real,
+    body_acceleration: &'a Vector<D>,
+}
+
+/// What a momentum sweep fills, with its scratch buffer.
+enum SweepOut<'a, const D: usize> {
+    /// Accelerations.
+    Accelerations(&'a mut Vec<Vector<D>>, &'a mut Vec<Vector<D>>),
+    /// `(dn/dt, a)` per fluid particle (the one-sweep step).
+    WithContinuity(
+        &'a mut Vec<(Real, Vector<D>)>,
+        &'a mut Vec<(Real, Vector<D>)>,
+    ),
+}
+
+impl<const D: usize> MomentumSweep<'_, D> {
+    fn run<M: Materials>(self, out: SweepOut<'_, D>, fields: &Fields<'_, D>, materials: &M) {
+        let (lf, g) = (self.laplacian_factor, self.body_acceleration);
+        let (neighbors, kernels, domain) = (self.neighbors, self.kernels, self.domain);
+        match out {
+            SweepOut::Accelerations(accel, scratch) => accelerations(
+                accel, scratch, self.far, fields, materials, neighbors, kernels, domain, lf, g,
+            ),
+            SweepOut::WithContinuity(rates, scratch) => {
+                rates.resize(neighbors.n_fluid(), (0.0, Vector::<D>::zeros()));
+                continuity_and_accelerations(
+                    rates, scratch, self.far, fields, materials, neighbors, kernels, domain, lf, g,
+                )
+            }
+        }
+    }
+}
+
 /// Adds the time since the last lap to a counter.
 struct Lap(Instant);
 
@@ -180,6 +257,8 @@ pub struct FlowSolver<const D: usize> {
     pub pressure: Vec<Real>,
     accel: Vec<Vector<D>>,
     density_rate: Vec<Real>,
+    /// One-sweep runs: each fluid particle's `(dn/dt, a)` from the last sweep.
+    rates: Vec<(Real, Vector<D>)>,
     shift: Vec<Vector<D>>,
     /// Scene index of each fluid particle (they are renumbered in cell order at rebuilds).
     fluid_id: Vec<u32>,
@@ -193,8 +272,9 @@ pub struct FlowSolver<const D: usize> {
     wall_neighbors: NeighborList,
     scalar_scratch: Vec<Real>,
     vector_scratch: Vec<Vector<D>>,
-    /// `(dW/dr)/r` of each listed pair from the last continuity sweep.
-    kernel_gradients: Vec<Real>,
+    rate_scratch: Vec<(Real, Vector<D>)>,
+    /// The pair terms' kernel factors, tabulated in `r^2`.
+    pair_kernels: PairKernels,
     /// `p / n^2` and `1 / n` of every particle at the last force evaluation.
     pair_factors: (Vec<Real>, Vec<Real>),
     /// Distance the fastest particle may have covered since the last neighbour build (m).
@@ -278,13 +358,15 @@ impl<const D: usize> FlowSolver<D> {
             } else {
                 Vec::new()
             },
+            rates: Vec::new(),
             fluid_id: (0..p.n_fluid as u32).collect(),
             pairs: HalfList::default(),
             far_pairs: None,
             wall_neighbors: NeighborList::default(),
             scalar_scratch: Vec::new(),
             vector_scratch: Vec::new(),
-            kernel_gradients: Vec::new(),
+            rate_scratch: Vec::new(),
+            pair_kernels: PairKernels::new(&kernel),
             pair_factors: (Vec::new(), Vec::new()),
             travelled: 0.0,
             time: 0.0,
@@ -297,7 +379,7 @@ impl<const D: usize> FlowSolver<D> {
         if solver.params.density_method == DensityMethod::Summation {
             solver.sum_number_density();
         }
-        solver.compute_accelerations(false);
+        solver.compute_accelerations();
         Ok(solver)
     }
 
@@ -381,20 +463,24 @@ impl<const D: usize> FlowSolver<D> {
         continuity_rate(
             &mut self.density_rate,
             &mut self.scalar_scratch,
-            &mut self.kernel_gradients,
             &self.positions,
             &self.velocity[..nf],
             &self.pairs,
-            &self.kernel,
+            &self.pair_kernels,
             &self.domain,
         );
         let n = self.number_density[..nf].par_iter_mut();
         n.zip(&self.density_rate).for_each(|(n, r)| *n += dt * r);
     }
 
-    /// Pressure, wall extrapolation and fluid accelerations at the current state; with
-    /// `reuse_gradients`, the kernel gradients of the continuity sweep at these positions.
-    fn compute_accelerations(&mut self, reuse_gradients: bool) {
+    /// Whether each step makes one sweep over the pairs ([`Sweeps`]).
+    fn one_sweep(&self) -> bool {
+        self.params.density_method == DensityMethod::Continuity && self.params.sweeps == Sweeps::One
+    }
+
+    /// Pressure, wall extrapolation and fluid accelerations at the current state; one-sweep
+    /// runs also get the continuity rate (`rates`, `density_rate`).
+    fn compute_accelerations(&mut self) {
         let mut clock = Lap(Instant::now());
         let nf = self.n_fluid;
         let eos = self.eos;
@@ -433,12 +519,22 @@ impl<const D: usize> FlowSolver<D> {
             pressure_over_n2: p_n2,
             inverse_number_density: inv_n,
         };
-        let (neighbors, kernel, domain) = (&self.pairs, &self.kernel, &self.domain);
-        let scratch = &mut self.vector_scratch;
-        let gradients = reuse_gradients.then_some(self.kernel_gradients.as_slice());
-        // None in single-phase runs.
-        let far = self.far_pairs.as_mut().map(|(list, sums)| (&*list, sums));
-        let (lf, g) = (self.laplacian_factor, &self.params.body_acceleration);
+        let sweep = MomentumSweep {
+            neighbors: &self.pairs,
+            kernels: &self.pair_kernels,
+            domain: &self.domain,
+            // None in single-phase runs.
+            far: self.far_pairs.as_mut().map(|(list, sums)| (&*list, sums)),
+            laplacian_factor: self.laplacian_factor,
+            body_acceleration: &self.params.body_acceleration,
+        };
+        let out = if self.params.density_method == DensityMethod::Continuity
+            && self.params.sweeps == Sweeps::One
+        {
+            SweepOut::WithContinuity(&mut self.rates, &mut self.rate_scratch)
+        } else {
+            SweepOut::Accelerations(&mut self.accel, &mut self.vector_scratch)
+        };
         match (&self.pair, &self.params.interface) {
             (Some(cal), Some(ifc)) => {
                 let materials = TwoPhase::new(
@@ -449,39 +545,19 @@ impl<const D: usize> FlowSolver<D> {
                     &cal.table,
                     cal.profile.cutoff,
                 );
-                accelerations(
-                    &mut self.accel,
-                    scratch,
-                    gradients,
-                    far,
-                    &fields,
-                    &materials,
-                    neighbors,
-                    kernel,
-                    domain,
-                    lf,
-                    g,
-                );
+                sweep.run(out, &fields, &materials);
             }
             _ => {
                 let materials = SinglePhase {
                     mass: eos.mass,
                     viscosity: self.params.viscosity,
                 };
-                accelerations(
-                    &mut self.accel,
-                    scratch,
-                    gradients,
-                    far,
-                    &fields,
-                    &materials,
-                    neighbors,
-                    kernel,
-                    domain,
-                    lf,
-                    g,
-                );
+                sweep.run(out, &fields, &materials);
             }
+        }
+        if self.one_sweep() {
+            let out = self.accel.par_iter_mut().zip(&mut self.density_rate);
+            out.zip(&self.rates).for_each(|((a, r), ra)| (*r, *a) = *ra);
         }
         clock.lap(&mut self.timings.forces);
     }
@@ -543,6 +619,7 @@ impl<const D: usize> FlowSolver<D> {
         let nf = self.n_fluid;
         let half = 0.5 * dt;
         let domain = self.domain;
+        let one_sweep = self.one_sweep();
         let vmax2 = self.velocity[..nf]
             .par_iter_mut()
             .zip(&mut self.positions[..nf])
@@ -553,6 +630,11 @@ impl<const D: usize> FlowSolver<D> {
                 v.norm_squared()
             })
             .reduce(|| 0.0, Real::max);
+        if one_sweep {
+            // The lagged half kick of the density, with the last sweep's rate.
+            let n = self.number_density[..nf].par_iter_mut();
+            n.zip(&self.density_rate).for_each(|(n, r)| *n += half * r);
+        }
         self.travelled += vmax2.sqrt() * dt;
         clock.lap(&mut self.timings.integration);
         if self.params.shifting > 0.0 {
@@ -580,21 +662,24 @@ impl<const D: usize> FlowSolver<D> {
             self.rebuild_neighbors()?;
         }
         clock.lap(&mut self.timings.neighbors);
-        let reuse_gradients = match self.params.density_method {
-            DensityMethod::Summation => {
-                self.sum_number_density();
-                false
-            }
-            DensityMethod::Continuity => {
-                self.integrate_number_density(dt);
-                true
-            }
-        };
+        match self.params.density_method {
+            DensityMethod::Summation => self.sum_number_density(),
+            DensityMethod::Continuity if one_sweep => {}
+            DensityMethod::Continuity => self.integrate_number_density(dt),
+        }
         clock.lap(&mut self.timings.density);
-        self.compute_accelerations(reuse_gradients);
+        self.compute_accelerations();
         clock = Lap(Instant::now());
         let v = self.velocity[..nf].par_iter_mut();
-        v.zip(&self.accel).for_each(|(v, a)| *v += half * a);
+        if one_sweep {
+            let n = self.number_density[..nf].par_iter_mut();
+            v.zip(n).zip(&self.rates).for_each(|((v, n), (r, a))| {
+                *v += half * a;
+                *n += half * r;
+            });
+        } else {
+            v.zip(&self.accel).for_each(|(v, a)| *v += half * a);
+        }
         clock.lap(&mut self.timings.integration);
         self.time += dt;
         self.steps += 1;
@@ -788,6 +873,8 @@ pub struct RunSpec {
     pub target_reynolds: Real,
     /// Sound speed (m/s); `None` applies the rules of Morris et al. (N2).
     pub sound_speed: Option<Real>,
+    /// Sweeps per step; by default the cheapest stable at the run's cell Reynolds number.
+    pub sweeps: Option<Sweeps>,
     /// Background pressure as a fraction of rho c^2; `None`: 0.05 when the expected pore
     /// Reynolds number exceeds 1 (it keeps a sheared lattice from going unstable there), else
     /// 0 (in Stokes flow it only drives a slow drift of the near-wall layers).
@@ -808,6 +895,7 @@ impl Default for RunSpec {
             acceleration: None,
             target_reynolds: 0.01,
             sound_speed: None,
+            sweeps: None,
             background_pressure_ratio: None,
             tolerance: 1e-4,
             max_steps: 2_000_000,
@@ -832,6 +920,15 @@ pub fn pore_length<const D: usize>(scene: &Scene<D>) -> Real {
         .map(|i| p.surface_distance[i])
         .fold(0.0, Real::max);
     (2.0 * max).max(2.0 * scene.spacing)
+}
+
+/// Neighbour-list skin for flow at Mach number `mach` with smoothing length `h` (m): wide
+/// enough that the lists last about 50 steps (at `dt = 0.25 h / c` the fastest particle
+/// needs `2 skin / (h mach)` steps to cross half of it), within `[0.1 h, 0.3 h]`. A thinner
+/// skin lists fewer pairs beyond the support: at `0.1 h` the 2D lists hold 17 % (3D 24 %)
+/// fewer pairs than at `0.3 h`, and Stokes flow, barely moving, rarely rebuilds.
+pub fn neighbor_skin(h: Real, mach: Real) -> Real {
+    h * (25.0 * mach).clamp(0.1, 0.3)
 }
 
 /// Parameters and stopping rule for a run along `axis`.
@@ -880,9 +977,12 @@ pub fn plan_run<const D: usize>(
         ) * spec.density
             * c
             * c,
-        skin: 0.3 * h,
+        skin: neighbor_skin(h, u_max / c),
         density_error_limit: 0.1,
         density_method: spec.density_method,
+        sweeps: spec
+            .sweeps
+            .unwrap_or_else(|| Sweeps::for_cell_reynolds(c * h / nu)),
         shifting: spec.shifting,
         interface: None,
     };

@@ -14,6 +14,7 @@ use crate::math::{Real, Vector};
 use crate::scene::Scene;
 use crate::solvers::flow::{
     expected_reynolds, pore_length, DensityMethod, FlowParams, FlowSolver, Instability, Interface,
+    Sweeps,
 };
 
 /// The part of the domain between the flow-axis buffers.
@@ -165,6 +166,8 @@ pub fn plan_two_phase<const D: usize>(
         skin: 0.3 * h,
         density_error_limit: 0.1,
         density_method: DensityMethod::Continuity,
+        // Seed 002's runs sit at cell Reynolds numbers of 14-28, beyond the one-sweep limit.
+        sweeps: Sweeps::Two,
         shifting: 0.0,
         interface: Some(interface),
     }
