@@ -4,16 +4,20 @@
 //! `cargo run --release --example throughput -- DIM LENGTH APERTURE STEPS [ACCELERATION] [MODE]`
 //! (spacing 1, rho 1, nu 0.25, g 1e-4 by default; 2D: LENGTH x APERTURE spacings, 3D:
 //! LENGTH x APERTURE x LENGTH, walls across the aperture). MODE:
-//! - `single` (default): the single-phase step;
-//! - `rebuild`: the same with the neighbour lists rebuilt every step (no skin reuse);
+//! - `single` (default): the single-phase step (one or two sweeps, as `porekit flow` picks);
+//! - `two-sweeps`: the single-phase step with two sweeps;
+//! - `rebuild`: `single` with the neighbour lists rebuilt every step (no skin reuse);
 //! - `two-phase`: the lower half of the slit phase 0, the upper half phase 1 (equal
-//!   densities and viscosities, sigma 0.01, 90 degrees), pair forces on.
+//!   densities and viscosities, sigma 0.01, 90 degrees), pair forces on, two sweeps (as
+//!   `porekit relperm`).
 
 use porekit::geometry::primitives::Slit;
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Real, Vector};
 use porekit::mesh::{build_scene, MeshParams, RelaxParams};
-use porekit::solvers::flow::{plan_run, FlowSolver, Interface, RunSpec, DEFAULT_PAIR_CUTOFF};
+use porekit::solvers::flow::{
+    plan_run, FlowSolver, Interface, RunSpec, Sweeps, DEFAULT_PAIR_CUTOFF,
+};
 use std::time::Instant;
 
 fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real, mode: &str) {
@@ -47,6 +51,9 @@ fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real, mode
     let (mut params, _) = plan_run(&scene, &spec, 0);
     if mode == "rebuild" {
         params.skin = 0.0;
+    }
+    if mode == "two-sweeps" || two_phase {
+        params.sweeps = Sweeps::Two;
     }
     let nf = scene.particles.n_fluid;
     let mut solver = if two_phase {
@@ -91,7 +98,7 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.len() < 4 {
         eprintln!(
-            "usage: throughput DIM LENGTH APERTURE STEPS [ACCELERATION] [single|rebuild|two-phase]"
+            "usage: throughput DIM LENGTH APERTURE STEPS [ACCELERATION] [single|two-sweeps|rebuild|two-phase]"
         );
         std::process::exit(1);
     }
@@ -103,7 +110,7 @@ fn main() {
         .map_or(1e-4, |a| a.parse().expect("ACCELERATION"));
     let mode = args.get(5).map_or("single", |m| m.as_str());
     assert!(
-        ["single", "rebuild", "two-phase"].contains(&mode),
+        ["single", "two-sweeps", "rebuild", "two-phase"].contains(&mode),
         "unknown mode {mode}"
     );
     // On a pool worker, as `porekit` runs its commands.

@@ -13,15 +13,20 @@ CASES = [
     (2, 100, 100, 2000), (2, 316, 316, 200), (2, 1000, 1000, 20),
     (3, 22, 20, 300), (3, 50, 40, 30), (3, 100, 100, 6),
 ]
-G = "1e-6"  # slow flow: the lists are built at the start only, as in a steady Stokes run
+# Slow flow (the lists are built at the start only, as in a steady Stokes run) at one pore
+# Reynolds number for all sizes (g ~ 1/A^3), so every case runs the same step (one sweep:
+# the sound speed stays at 2 nu / h, cell Reynolds number 2).
+G_SMALLEST = 1e-6
 
 
 def main():
     binary, out = sys.argv[1], sys.argv[2]
     rows = []
     for dim, length, aperture, steps in CASES:
+        smallest = min(a for d, _, a, _ in CASES if d == dim)
+        g = G_SMALLEST * (smallest / aperture) ** 3
         text = subprocess.run(
-            [binary, str(dim), str(length), str(aperture), str(steps), G],
+            [binary, str(dim), str(length), str(aperture), str(steps), f"{g:.6e}"],
             check=True, capture_output=True, text=True).stdout
         m = re.search(r"fluid (\d+) wall (\d+) steps (\d+) builds (\d+) seconds ([\d.]+)", text)
         fluid, wall, steps, builds, seconds = (int(m[1]), int(m[2]), int(m[3]), int(m[4]), float(m[5]))
