@@ -1,4 +1,4 @@
-"""Why porekit makes two sweeps per step: a one-mode linear stability check.
+"""When porekit can make one sweep per step instead of two: a one-mode linear stability check.
 
 A Fourier mode of wavenumber k in weakly compressible flow at rest:
     dn/dt = -i k n0 u,     du/dt = -i k (c^2 / n0) n - nu k^2 u.
@@ -8,7 +8,9 @@ dt = min(0.25 h / c, 0.125 h^2 / nu) = (h / c) min(0.25, 0.125 Re_h), Re_h = c h
     evaluated (two sweeps per step: continuity, then momentum);
   * lagged (as LAMMPS' fix sph): density and velocity are both half-kicked with the rates of
     the last force evaluation, so one sweep computes both.
-Prints the largest growth factor per step over k h in (0, 3] for each Re_h.
+Prints the largest growth factor per step over k h in (0, 3] for each Re_h. The lagged scheme
+holds up to Re_h of about 4 here; porekit takes it up to Re_h = 2.5 (solvers::flow::Sweeps;
+measured on SPH itself in tests/flow_stability.rs: stable to 6, failing at 10).
 Usage: python3 lag_stability.py
 """
 import math
