@@ -2,6 +2,7 @@
 //! `rho_i = m n_i`, `n_i = sum_j W_ij`. One file per term; each is a gather loop that
 //! writes only its own particle's slot.
 
+pub mod adhesion;
 pub mod density;
 pub mod eos;
 pub mod momentum;

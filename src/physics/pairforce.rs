@@ -43,6 +43,12 @@ impl PairProfile {
         }
     }
 
+    /// The same force cut at `cutoff` instead (tests comparing against the uncut force).
+    #[cfg(test)]
+    pub(crate) fn cut_at(&self, cutoff: Real) -> Self {
+        Self { cutoff, ..*self }
+    }
+
     /// `A psi(r, e0) - psi(r, e)` for `r^2 < r_c^2`, else 0: the force per unit strength and
     /// unit separation vector (positive: repulsive).
     #[inline(always)]
@@ -103,6 +109,21 @@ impl FactorTable {
         let k = x as usize;
         let t = x - k as Real;
         self.values[k] + t * (self.values[k + 1] - self.values[k])
+    }
+
+    /// Derivative of [`FactorTable::factor`] with respect to `r2` (of the interpolant).
+    #[inline(always)]
+    pub fn slope(&self, r2: Real) -> Real {
+        if r2 >= self.r2max {
+            return 0.0;
+        }
+        let k = (r2 * self.per_r2) as usize;
+        (self.values[k + 1] - self.values[k]) * self.per_r2
+    }
+
+    /// Square of the cutoff beyond which the factor is 0.
+    pub fn cutoff2(&self) -> Real {
+        self.r2max
     }
 }
 
@@ -169,6 +190,17 @@ impl Strengths {
         Self {
             s: [[s, 0.0, s0s], [0.0, s, s1s], [s0s, s1s, 0.0]],
         }
+    }
+
+    /// The same with no pair force between the fluids and the walls (when the walls act
+    /// through `physics::adhesion` instead).
+    pub fn without_walls(&self) -> Self {
+        let mut s = self.s;
+        for a in 0..3 {
+            s[a][2] = 0.0;
+            s[2][a] = 0.0;
+        }
+        Self { s }
     }
 
     /// Interfacial tension these strengths give in the mean field.

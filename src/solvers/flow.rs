@@ -18,6 +18,7 @@
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::{CellList, HalfList, NeighborError, NeighborList};
+use crate::physics::adhesion::Adhesion;
 use crate::physics::density::{continuity_rate, number_density, shifting};
 use crate::physics::eos::LinearEos;
 use crate::physics::momentum::{
@@ -270,6 +271,9 @@ pub struct FlowSolver<const D: usize> {
     /// Two-phase runs: the pairs beyond `pairs` and within the pair-force cutoff (+ skin),
     /// which feel only the pair force, and the force sums over them.
     far_pairs: Option<(HalfList, Vec<Vector<D>>)>,
+    /// Two-phase runs: the walls' pair force on the fluid as a linearised static field, so
+    /// no pair list holds a wall for it.
+    adhesion: Option<Adhesion<D>>,
     /// Fluid neighbours of each wall particle.
     wall_neighbors: NeighborList,
     scalar_scratch: Vec<Real>,
@@ -364,6 +368,7 @@ impl<const D: usize> FlowSolver<D> {
             fluid_id: (0..p.n_fluid as u32).collect(),
             pairs: HalfList::default(),
             far_pairs: None,
+            adhesion: None,
             wall_neighbors: NeighborList::default(),
             scalar_scratch: Vec::new(),
             vector_scratch: Vec::new(),
@@ -377,6 +382,10 @@ impl<const D: usize> FlowSolver<D> {
             timings: StepTimings::default(),
             params,
         };
+        if let Some(cal) = &solver.pair {
+            let walls = &solver.positions[p.n_fluid..];
+            solver.adhesion = Some(Adhesion::new(walls, &solver.domain, &cal.table)?);
+        }
         solver.rebuild_neighbors()?;
         if solver.params.density_method == DensityMethod::Summation {
             solver.sum_number_density();
@@ -396,13 +405,18 @@ impl<const D: usize> FlowSolver<D> {
         let all = CellList::new(&self.positions, &self.domain, radius)?;
         self.pairs = HalfList::from_cells(&all, &self.positions, nf);
         if let Some(cal) = &self.pair {
+            // Fluid pairs only: the walls act through `adhesion`.
             let reach = cal.profile.cutoff + self.params.skin;
-            let far = CellList::new(&self.positions, &self.domain, reach)?;
+            let far = CellList::new(&self.positions[..nf], &self.domain, reach)?;
             let list = HalfList::shell(&far, &self.positions, nf, radius);
             let sums = self.far_pairs.take().map_or_else(Vec::new, |f| f.1);
             self.far_pairs = Some((list, sums));
         }
         self.wall_neighbors = NeighborList::cross(&fluid_cells, &self.positions[nf..], None);
+        // The field is fitted per particle, in the new numbering.
+        if let Some(adhesion) = &mut self.adhesion {
+            adhesion.refit(&self.positions[..nf]);
+        }
         self.travelled = 0.0;
         self.neighbor_builds += 1;
         Ok(())
@@ -543,7 +557,7 @@ impl<const D: usize> FlowSolver<D> {
                     &self.phase,
                     self.phase_mass,
                     [self.params.viscosity, ifc.viscosity],
-                    cal.strengths,
+                    cal.strengths.without_walls(),
                     &cal.table,
                     cal.profile.cutoff,
                 );
@@ -560,6 +574,15 @@ impl<const D: usize> FlowSolver<D> {
         if self.one_sweep() {
             let out = self.accel.par_iter_mut().zip(&mut self.density_rate);
             out.zip(&self.rates).for_each(|((a, r), ra)| (*r, *a) = *ra);
+        }
+        if let (Some(adhesion), Some(cal)) = (&self.adhesion, &self.pair) {
+            let (phase, phase_mass, domain) = (&self.phase, self.phase_mass, &self.domain);
+            let wall_strength = cal.strengths.s.map(|row| row[2]);
+            let x = &self.positions;
+            self.accel.par_iter_mut().enumerate().for_each(|(i, a)| {
+                let per_mass = wall_strength[phase[i] as usize] / phase_mass[phase[i] as usize];
+                *a += per_mass * adhesion.at(i, &x[i], domain);
+            });
         }
         clock.lap(&mut self.timings.forces);
     }
@@ -638,6 +661,7 @@ impl<const D: usize> FlowSolver<D> {
             n.zip(&self.density_rate).for_each(|(n, r)| *n += half * r);
         }
         self.travelled += vmax2.sqrt() * dt;
+        let mut moved = vmax2.sqrt() * dt;
         clock.lap(&mut self.timings.integration);
         if self.params.shifting > 0.0 {
             let max_step = 0.01 * self.kernel.h;
@@ -658,10 +682,16 @@ impl<const D: usize> FlowSolver<D> {
                 smax = smax.max(s.norm_squared());
             }
             self.travelled += smax.sqrt();
+            moved += smax.sqrt();
         }
         clock.lap(&mut self.timings.density);
         if 2.0 * self.travelled > self.params.skin {
             self.rebuild_neighbors()?;
+        } else if let (Some(adhesion), Some(cal)) = (&mut self.adhesion, &self.pair) {
+            adhesion.travelled += moved;
+            if adhesion.travelled > Adhesion::<D>::REFIT_DISTANCE * cal.profile.e0 {
+                adhesion.refit(&self.positions[..nf]);
+            }
         }
         clock.lap(&mut self.timings.neighbors);
         match self.params.density_method {
