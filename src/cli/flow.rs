@@ -100,7 +100,7 @@ impl FlowArgs {
         }
         if let Some(m) = a.max_steps {
             if m == 0 {
-                bail!("--max-steps must be at least 1");
+                bail!("--max-steps must be at least 1, got {m}");
             }
             spec.max_steps = m;
         }

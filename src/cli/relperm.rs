@@ -138,7 +138,7 @@ impl RelpermArgs {
             None => 1e-3,
         };
         let max_steps = match a.max_steps {
-            Some(0) => bail!("--max-steps must be at least 1"),
+            Some(0) => bail!("--max-steps must be at least 1, got 0"),
             Some(m) => m,
             None => 2_000_000,
         };

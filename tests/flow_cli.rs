@@ -1,0 +1,163 @@
+//! `porekit flow` through the binary: the bad-input and failure contract of issue 3 (exit 1
+//! naming the file or flag and value, nothing written; exit 2 on instability with the step,
+//! the cause and the last good state) and what a good run writes.
+
+use porekit::io::image::{write_png, RawImage};
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_porekit");
+
+fn porekit(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(["--threads", "2"])
+        .args(args)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
+        .output()
+        .expect("cannot start porekit")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A 2D slit 40 x 16 px (12 px open between 2 px walls), meshed periodic along x.
+fn slit_scene(dir: &Path) -> std::path::PathBuf {
+    let (w, h) = (40usize, 16usize);
+    let data = (0..w * h)
+        .map(|k| if k / w < 2 || k / w >= h - 2 { 255 } else { 0 })
+        .collect();
+    let png = dir.join("slit.png");
+    write_png(
+        &png,
+        &RawImage {
+            dims: vec![w, h],
+            data,
+            bits: 8,
+        },
+    )
+    .unwrap();
+    let scene = dir.join("slit.h5");
+    let o = porekit(&[
+        "mesh",
+        "--image",
+        s(&png),
+        "--voxel-size",
+        "1e-5",
+        "--buffer",
+        "0",
+        "-o",
+        s(&scene),
+    ]);
+    assert!(o.status.success(), "mesh failed: {}", stderr(&o));
+    scene
+}
+
+/// Exit 1, stderr naming every needle, no panic, no flow.json.
+fn assert_bad(o: &Output, needles: &[&str], out: &Path) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "expected exit 1: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "stderr does not mention {n:?}: {err}");
+    }
+    assert!(
+        !out.join("flow.json").exists(),
+        "flow.json written on bad input"
+    );
+}
+
+#[test]
+fn bad_input_exits_1_naming_file_flag_and_value() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = slit_scene(dir.path());
+    let out = dir.path().join("out");
+    let not_scene = dir.path().join("notes.h5");
+    std::fs::write(&not_scene, b"not an HDF5 file\n").unwrap();
+    assert_bad(
+        &porekit(&["flow", s(&not_scene), "-o", s(&out)]),
+        &["notes.h5"],
+        &out,
+    );
+    let missing = dir.path().join("missing.h5");
+    assert_bad(
+        &porekit(&["flow", s(&missing), "-o", s(&out)]),
+        &["missing.h5"],
+        &out,
+    );
+    for (flag, value) in [
+        ("--sweeps", "3"),
+        ("--tolerance", "2"),
+        ("--density-method", "guess"),
+        ("--shifting", "1.5"),
+        ("--max-steps", "0"),
+    ] {
+        let o = porekit(&["flow", s(&scene), "-o", s(&out), flag, value]);
+        assert_bad(&o, &[flag, value], &out);
+    }
+    // The slit has walls across y: no flow can be driven along it.
+    let o = porekit(&["flow", s(&scene), "-o", s(&out), "--axis", "y"]);
+    assert_bad(&o, &["slit.h5", "not periodic along y"], &out);
+}
+
+/// One sweep far beyond its stable cell Reynolds number (`--sweeps 1` with a sound speed 40x
+/// the stable one): exit 2 naming the step and the cause, the last good state in state.h5,
+/// no flow.json.
+#[test]
+fn instability_exits_2_with_the_last_good_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = slit_scene(dir.path());
+    let out = dir.path().join("unstable");
+    // Reduced water: h = 1.3e-5 m, nu = 1e-6 m^2/s; Re_h = c h / nu = 40 at c = 3.08 m/s.
+    let o = porekit(&[
+        "flow",
+        s(&scene),
+        "-o",
+        s(&out),
+        "--sweeps",
+        "1",
+        "--sound-speed",
+        "3.08",
+        "--max-steps",
+        "20000",
+        "--tolerance",
+        "1e-12",
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "expected exit 2: {err}");
+    assert!(err.contains("unstable at step"), "{err}");
+    assert!(err.contains("state.h5"), "{err}");
+    assert!(out.join("state.h5").exists());
+    assert!(!out.join("flow.json").exists());
+}
+
+/// A good run: flow.json with the permeability in m^2 and mD, the step scheme it chose
+/// (one sweep: the default drive keeps the cell Reynolds number at 2), and history.csv.
+#[test]
+fn default_run_reports_permeability_and_its_step_scheme() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = slit_scene(dir.path());
+    let out = dir.path().join("ok");
+    let o = porekit(&["flow", s(&scene), "-o", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: Value = serde_json::from_slice(&std::fs::read(out.join("flow.json")).unwrap()).unwrap();
+    assert_eq!(j["converged"], true, "{j:#}");
+    assert_eq!(j["sweeps_per_step"], 1, "{j:#}");
+    assert!(
+        (j["cell_reynolds"].as_f64().unwrap() - 2.0).abs() < 1e-9,
+        "{j:#}"
+    );
+    // Slit of aperture b = 12 px of 1e-5 m in a 16 px image: k = phi b^2 / 12 within 2 %.
+    let k = j["permeability_m2"].as_f64().unwrap();
+    let b = 12e-5;
+    let k_ref = (12.0 / 16.0) * b * b / 12.0;
+    assert!((k / k_ref - 1.0).abs() < 0.02, "k {k:e} vs {k_ref:e}");
+    let md = j["permeability_mD"].as_f64().unwrap();
+    assert!((md * 9.869233e-16 / k - 1.0).abs() < 1e-6, "mD {md} vs {k}");
+    assert!(out.join("history.csv").exists());
+}
