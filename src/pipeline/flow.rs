@@ -7,9 +7,7 @@ use crate::mesh::drop_solid_beyond;
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
-use crate::solvers::flow::{
-    plan_run, pore_length, DensityMethod, FlowSolver, RunSpec, Sample, Sweeps,
-};
+use crate::solvers::flow::{plan_run, pore_length, FlowSolver, RunSpec, Sample};
 use crate::{info, warn};
 use anyhow::{bail, Context};
 use serde_json::json;
@@ -230,10 +228,7 @@ fn run_axis<const D: usize>(
         "particles_solid_dropped": scene.report.solid_dropped,
         "neighbor_builds": solver.neighbor_builds,
         "neighbor_skin_m": params.skin,
-        "sweeps_per_step": match params.sweeps {
-            Sweeps::One if params.density_method == DensityMethod::Continuity => 1,
-            _ => 2,
-        },
+        "sweeps_per_step": if params.one_sweep() { 1 } else { 2 },
         "cell_reynolds": params.sound_speed * scene.smoothing_length / params.kinematic_viscosity(),
         "step_seconds": solver.timings,
         "density_kg_m3": params.density,

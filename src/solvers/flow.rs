@@ -147,6 +147,12 @@ impl<const D: usize> FlowParams<D> {
     pub fn kinematic_viscosity(&self) -> Real {
         self.viscosity / self.density
     }
+
+    /// Whether each step makes one sweep over the pairs ([`Sweeps`]; summation always
+    /// makes two, the density sum and the momentum).
+    pub fn one_sweep(&self) -> bool {
+        self.density_method == DensityMethod::Continuity && self.sweeps == Sweeps::One
+    }
 }
 
 /// Why a step could not be taken.
@@ -489,11 +495,6 @@ impl<const D: usize> FlowSolver<D> {
         n.zip(&self.density_rate).for_each(|(n, r)| *n += dt * r);
     }
 
-    /// Whether each step makes one sweep over the pairs ([`Sweeps`]).
-    fn one_sweep(&self) -> bool {
-        self.params.density_method == DensityMethod::Continuity && self.params.sweeps == Sweeps::One
-    }
-
     /// Pressure, wall extrapolation and fluid accelerations at the current state; one-sweep
     /// runs also get the continuity rate (`rates`, `density_rate`).
     fn compute_accelerations(&mut self) {
@@ -544,9 +545,7 @@ impl<const D: usize> FlowSolver<D> {
             laplacian_factor: self.laplacian_factor,
             body_acceleration: &self.params.body_acceleration,
         };
-        let out = if self.params.density_method == DensityMethod::Continuity
-            && self.params.sweeps == Sweeps::One
-        {
+        let out = if self.params.one_sweep() {
             SweepOut::WithContinuity(&mut self.rates, &mut self.rate_scratch)
         } else {
             SweepOut::Accelerations(&mut self.accel, &mut self.vector_scratch)
@@ -571,7 +570,7 @@ impl<const D: usize> FlowSolver<D> {
                 sweep.run(out, &fields, &materials);
             }
         }
-        if self.one_sweep() {
+        if self.params.one_sweep() {
             let out = self.accel.par_iter_mut().zip(&mut self.density_rate);
             out.zip(&self.rates).for_each(|((a, r), ra)| (*r, *a) = *ra);
         }
@@ -644,7 +643,7 @@ impl<const D: usize> FlowSolver<D> {
         let nf = self.n_fluid;
         let half = 0.5 * dt;
         let domain = self.domain;
-        let one_sweep = self.one_sweep();
+        let one_sweep = self.params.one_sweep();
         let vmax2 = self.velocity[..nf]
             .par_iter_mut()
             .zip(&mut self.positions[..nf])
