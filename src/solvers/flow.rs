@@ -703,8 +703,10 @@ impl<const D: usize> FlowSolver<D> {
         clock = Lap(Instant::now());
         let v = self.velocity[..nf].par_iter_mut();
         if one_sweep {
+            // `accel` and `density_rate` hold the sweep's rates (and the wall field) by now.
             let n = self.number_density[..nf].par_iter_mut();
-            v.zip(n).zip(&self.rates).for_each(|((v, n), (r, a))| {
+            let rates = self.accel.par_iter().zip(&self.density_rate);
+            v.zip(n).zip(rates).for_each(|((v, n), (a, r))| {
                 *v += half * a;
                 *n += half * r;
             });
