@@ -5,9 +5,10 @@
 use porekit::io::image::{write_png, write_tiff_stack, RawImage};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-const BIN: &str = env!("CARGO_BIN_EXE_porekit");
+mod common;
+use common::porekit;
 /// Voxel size used throughout (m), and as given on the command line.
 const VOXEL: f64 = 1e-5;
 const VOXEL_ARG: &str = "1e-5";
@@ -23,20 +24,9 @@ fn s(p: &Path) -> &str {
     p.to_str().expect("temp paths are UTF-8")
 }
 
-fn porekit(args: &[&str]) -> Output {
-    // The tests run in parallel threads of one process. An HDF5 file this process writes
-    // (hdf5_dataset) can be inherited, with its flock lock, by a porekit child forked by another
-    // test at that moment; the child that then reads the file would see it locked (EAGAIN).
-    Command::new(BIN)
-        .args(args)
-        .env("HDF5_USE_FILE_LOCKING", "FALSE")
-        .output()
-        .expect("cannot start porekit")
-}
-
-/// `porekit mesh ARGS` (two worker threads: the tests run in parallel).
+/// `porekit mesh ARGS`.
 fn mesh(args: &[&str]) -> Output {
-    let mut all = vec!["--threads", "2", "mesh"];
+    let mut all = vec!["mesh"];
     all.extend_from_slice(args);
     porekit(&all)
 }

@@ -4,18 +4,10 @@
 use porekit::io::image::write_png;
 use serde_json::Value;
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-const BIN: &str = env!("CARGO_BIN_EXE_porekit");
-
-fn porekit(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(["--threads", "2"])
-        .args(args)
-        .env("HDF5_USE_FILE_LOCKING", "FALSE")
-        .output()
-        .expect("cannot start porekit")
-}
+mod common;
+use common::porekit;
 
 fn ok(o: &Output) {
     assert!(

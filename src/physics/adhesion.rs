@@ -21,8 +21,10 @@ use rayon::prelude::*;
 pub struct Adhesion<const D: usize> {
     walls: CellList<D>,
     table: FactorTable,
+    /// Travel after which the field is refitted (m): [`Adhesion::REFIT_DISTANCE`] `e0`.
+    refit_distance: Real,
     /// Distance the fastest fluid particle may have moved since the fit (m).
-    pub travelled: Real,
+    travelled: Real,
     origin: Vec<Vector<D>>,
     force: Vec<Vector<D>>,
     jacobian: Vec<SMatrix<Real, D, D>>,
@@ -33,16 +35,18 @@ impl<const D: usize> Adhesion<D> {
     /// between fits.
     pub const REFIT_DISTANCE: Real = 0.1;
 
-    /// The field of the wall particles `walls` with the profile `table`; fit it with
-    /// [`Adhesion::refit`] before use.
+    /// The field of the wall particles `walls` with the profile `table` of short width `e0`;
+    /// fit it with [`Adhesion::refit`] before use.
     pub fn new(
         walls: &[Vector<D>],
         domain: &Domain<D>,
         table: &FactorTable,
+        e0: Real,
     ) -> Result<Self, NeighborError> {
         Ok(Self {
             walls: CellList::new(walls, domain, table.cutoff2().sqrt())?,
             table: table.clone(),
+            refit_distance: Self::REFIT_DISTANCE * e0,
             travelled: 0.0,
             origin: Vec::new(),
             force: Vec::new(),
@@ -75,6 +79,15 @@ impl<const D: usize> Adhesion<D> {
         self.origin.clear();
         self.origin.extend_from_slice(fluid);
         self.travelled = 0.0;
+    }
+
+    /// The fluid particles may each have moved up to `distance` more (m): refit about
+    /// `fluid` once the travel since the fit passes the refit distance.
+    pub fn moved(&mut self, distance: Real, fluid: &[Vector<D>]) {
+        self.travelled += distance;
+        if self.travelled > self.refit_distance {
+            self.refit(fluid);
+        }
     }
 
     /// `G` at `x` for fluid particle `i`.
@@ -113,7 +126,7 @@ mod tests {
                 }
             }
         }
-        let mut fit = Adhesion::new(&walls, &domain, &table).unwrap();
+        let mut fit = Adhesion::new(&walls, &domain, &table, profile.e0).unwrap();
         fit.refit(&fluid);
         // The walls within the cutoff at the fit, with the profile continued past the cutoff:
         // a wall crossing it is left out until the next fit (the cut force there is 0.3 % of

@@ -202,28 +202,26 @@ impl<'a, 'f, const D: usize, M: Materials> PairTerm<'a, 'f, D, M> {
         radial * d + visc * (f.velocity[i] - f.velocity[j])
     }
 
-    /// Pair forces alone over `far` (the pairs beyond the support within the pair-force
-    /// cutoff), into its buffer; empty without pair forces.
+    /// Pair forces alone over `far`, into its sums; empty without pair forces.
     fn far_sums<'s>(
         &self,
-        far: Option<(&HalfList, &'s mut Vec<Vector<D>>)>,
-        scratch: &mut Vec<Vector<D>>,
+        far: Option<&'s mut FarPairs<D>>,
         domain: &Domain<D>,
     ) -> &'s [Vector<D>] {
         match far {
-            Some((list, sums)) if M::PAIR_FORCES => {
+            Some(far) if M::PAIR_FORCES => {
                 let cutoff2 = self.materials.pair_cutoff().powi(2);
-                sums.resize(list.n_fluid(), Vector::<D>::zeros());
+                far.sums.resize(far.list.n_fluid(), Vector::<D>::zeros());
                 let (pos, materials) = (self.f.positions, self.materials);
                 let far_term = |i: usize, j: usize| {
                     let d = domain.min_image(pos[i] - pos[j]);
                     let r2 = d.norm_squared();
                     (r2 < cutoff2).then(|| materials.pair_factor(i, j, r2) * d)
                 };
-                list.sum(scratch, sums, far_term);
-                sums
+                far.list.sum(&mut far.scratch, &mut far.sums, far_term);
+                &far.sums
             }
-            _ => &mut [],
+            _ => &[],
         }
     }
 
@@ -241,63 +239,78 @@ impl<'a, 'f, const D: usize, M: Materials> PairTerm<'a, 'f, D, M> {
     }
 }
 
-/// Acceleration of each fluid particle `0..accel.len()` (m/s^2). `far` holds the pairs beyond
-/// the kernel support within the pair-force cutoff (two-phase runs) and a buffer for their
-/// force sums.
-#[allow(clippy::too_many_arguments)]
-pub fn accelerations<const D: usize, M: Materials>(
-    accel: &mut [Vector<D>],
-    scratch: &mut Vec<Vector<D>>,
-    far: Option<(&HalfList, &mut Vec<Vector<D>>)>,
-    f: &Fields<'_, D>,
-    materials: &M,
-    neighbors: &HalfList,
-    kernels: &PairKernels,
-    domain: &Domain<D>,
-    laplacian_factor: Real,
-    body_acceleration: &Vector<D>,
-) {
-    let pt = PairTerm::new(f, materials, kernels, laplacian_factor);
-    let term = |i: usize, j: usize| {
-        let d = domain.min_image(f.positions[i] - f.positions[j]);
-        let r2 = d.norm_squared();
-        Some(pt.force(i, j, d, r2, kernels.at(r2)))
-    };
-    let far_sums = pt.far_sums(far, scratch, domain);
-    let finish =
-        |i: usize, a: &mut Vector<D>| *a = pt.acceleration(i, *a, far_sums, body_acceleration);
-    neighbors.sum_then(scratch, accel, term, finish)
+/// Two-phase runs: the pairs beyond the kernel support within the pair-force cutoff, which
+/// feel only the pair force, and the force sums over them.
+pub struct FarPairs<const D: usize> {
+    pub list: HalfList,
+    sums: Vec<Vector<D>>,
+    scratch: Vec<Vector<D>>,
 }
 
-/// [`accelerations`] and the continuity rate `dn_i/dt` (`physics::density::continuity_rate`)
-/// in one sweep over the pairs, both from the same fields: `out[i] = (dn_i/dt, a_i)`. The
-/// one-sweep step uses it (`solvers::flow`).
-#[allow(clippy::too_many_arguments)]
-pub fn continuity_and_accelerations<const D: usize, M: Materials>(
-    out: &mut [(Real, Vector<D>)],
-    scratch: &mut Vec<(Real, Vector<D>)>,
-    far: Option<(&HalfList, &mut Vec<Vector<D>>)>,
-    f: &Fields<'_, D>,
-    materials: &M,
-    neighbors: &HalfList,
-    kernels: &PairKernels,
-    domain: &Domain<D>,
-    laplacian_factor: Real,
-    body_acceleration: &Vector<D>,
-) {
-    let pt = PairTerm::new(f, materials, kernels, laplacian_factor);
-    let fluid_velocity = &f.velocity[..neighbors.n_fluid()];
-    let term = |i: usize, j: usize| {
-        let d = domain.min_image(f.positions[i] - f.positions[j]);
-        let r2 = d.norm_squared();
-        let k = kernels.at(r2);
-        let rate = continuity_term(i, j, fluid_velocity, d, k[0]);
-        Some((rate, pt.force(i, j, d, r2, k)))
-    };
-    let mut far_scratch = Vec::new();
-    let far_sums = pt.far_sums(far, &mut far_scratch, domain);
-    let finish = |i: usize, (_, a): &mut (Real, Vector<D>)| {
-        *a = pt.acceleration(i, *a, far_sums, body_acceleration)
-    };
-    neighbors.sum_then(scratch, out, term, finish);
+impl<const D: usize> FarPairs<D> {
+    pub fn new(list: HalfList) -> Self {
+        Self {
+            list,
+            sums: Vec::new(),
+            scratch: Vec::new(),
+        }
+    }
+}
+
+/// The lists and constants of a momentum sweep over the pairs.
+pub struct MomentumSweep<'a, const D: usize> {
+    pub neighbors: &'a HalfList,
+    pub kernels: &'a PairKernels,
+    pub domain: &'a Domain<D>,
+    /// None in single-phase runs.
+    pub far: Option<&'a mut FarPairs<D>>,
+    pub laplacian_factor: Real,
+    pub body_acceleration: &'a Vector<D>,
+}
+
+impl<const D: usize> MomentumSweep<'_, D> {
+    /// Acceleration of each fluid particle `0..accel.len()` (m/s^2).
+    pub fn accelerations<M: Materials>(
+        self,
+        accel: &mut [Vector<D>],
+        scratch: &mut Vec<Vector<D>>,
+        f: &Fields<'_, D>,
+        materials: &M,
+    ) {
+        let (kernels, domain) = (self.kernels, self.domain);
+        let pt = PairTerm::new(f, materials, kernels, self.laplacian_factor);
+        let term = |i: usize, j: usize| {
+            let d = domain.min_image(f.positions[i] - f.positions[j]);
+            let r2 = d.norm_squared();
+            Some(pt.force(i, j, d, r2, kernels.at(r2)))
+        };
+        let (far, g) = (pt.far_sums(self.far, domain), self.body_acceleration);
+        let finish = |i: usize, a: &mut Vector<D>| *a = pt.acceleration(i, *a, far, g);
+        self.neighbors.sum_then(scratch, accel, term, finish)
+    }
+
+    /// [`MomentumSweep::accelerations`] and the continuity rate `dn_i/dt`
+    /// (`physics::density::continuity_rate`) in one sweep over the pairs, both from the same
+    /// fields: `out[i] = (dn_i/dt, a_i)`. The one-sweep step uses it (`solvers::flow`).
+    pub fn continuity_and_accelerations<M: Materials>(
+        self,
+        out: &mut [(Real, Vector<D>)],
+        scratch: &mut Vec<(Real, Vector<D>)>,
+        f: &Fields<'_, D>,
+        materials: &M,
+    ) {
+        let (kernels, domain) = (self.kernels, self.domain);
+        let pt = PairTerm::new(f, materials, kernels, self.laplacian_factor);
+        let fluid_velocity = &f.velocity[..self.neighbors.n_fluid()];
+        let term = |i: usize, j: usize| {
+            let d = domain.min_image(f.positions[i] - f.positions[j]);
+            let r2 = d.norm_squared();
+            let k = kernels.at(r2);
+            let rate = continuity_term(i, j, fluid_velocity, d, k[0]);
+            Some((rate, pt.force(i, j, d, r2, k)))
+        };
+        let (far, g) = (pt.far_sums(self.far, domain), self.body_acceleration);
+        let finish = |i: usize, (_, a): &mut (Real, Vector<D>)| *a = pt.acceleration(i, *a, far, g);
+        self.neighbors.sum_then(scratch, out, term, finish);
+    }
 }

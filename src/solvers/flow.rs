@@ -22,8 +22,7 @@ use crate::physics::adhesion::Adhesion;
 use crate::physics::density::{continuity_rate, number_density, shifting};
 use crate::physics::eos::LinearEos;
 use crate::physics::momentum::{
-    accelerations, continuity_and_accelerations, pair_factors, Fields, Materials, SinglePhase,
-    TwoPhase,
+    pair_factors, FarPairs, Fields, Materials, MomentumSweep, SinglePhase, TwoPhase,
 };
 use crate::physics::pairforce::Calibration;
 use crate::physics::wall::{extrapolate, WallState};
@@ -191,16 +190,6 @@ pub struct StepTimings {
     pub integration: Real,
 }
 
-/// The pair lists and constants of a momentum sweep.
-struct MomentumSweep<'a, const D: usize> {
-    neighbors: &'a HalfList,
-    kernels: &'a PairKernels,
-    domain: &'a Domain<D>,
-    far: Option<(&'a HalfList, &'a mut Vec<Vector<D>>)>,
-    laplacian_factor: Real,
-    body_acceleration: &'a Vector<D>,
-}
-
 /// What a momentum sweep fills, with its scratch buffer.
 enum SweepOut<'a, const D: usize> {
     /// Accelerations.
@@ -212,19 +201,15 @@ enum SweepOut<'a, const D: usize> {
     ),
 }
 
-impl<const D: usize> MomentumSweep<'_, D> {
-    fn run<M: Materials>(self, out: SweepOut<'_, D>, fields: &Fields<'_, D>, materials: &M) {
-        let (lf, g) = (self.laplacian_factor, self.body_acceleration);
-        let (neighbors, kernels, domain) = (self.neighbors, self.kernels, self.domain);
-        match out {
-            SweepOut::Accelerations(accel, scratch) => accelerations(
-                accel, scratch, self.far, fields, materials, neighbors, kernels, domain, lf, g,
-            ),
+impl<const D: usize> SweepOut<'_, D> {
+    fn fill<M: Materials>(self, sweep: MomentumSweep<'_, D>, f: &Fields<'_, D>, materials: &M) {
+        match self {
+            SweepOut::Accelerations(accel, scratch) => {
+                sweep.accelerations(accel, scratch, f, materials)
+            }
             SweepOut::WithContinuity(rates, scratch) => {
-                rates.resize(neighbors.n_fluid(), (0.0, Vector::<D>::zeros()));
-                continuity_and_accelerations(
-                    rates, scratch, self.far, fields, materials, neighbors, kernels, domain, lf, g,
-                )
+                rates.resize(sweep.neighbors.n_fluid(), (0.0, Vector::<D>::zeros()));
+                sweep.continuity_and_accelerations(rates, scratch, f, materials)
             }
         }
     }
@@ -274,9 +259,9 @@ pub struct FlowSolver<const D: usize> {
     /// Fluid pairs once each, with the wall neighbours of each fluid particle, within the
     /// kernel support (+ skin).
     pairs: HalfList,
-    /// Two-phase runs: the pairs beyond `pairs` and within the pair-force cutoff (+ skin),
-    /// which feel only the pair force, and the force sums over them.
-    far_pairs: Option<(HalfList, Vec<Vector<D>>)>,
+    /// Two-phase runs: the fluid pairs beyond `pairs` and within the pair-force cutoff
+    /// (+ skin).
+    far_pairs: Option<FarPairs<D>>,
     /// Two-phase runs: the walls' pair force on the fluid as a linearised static field, so
     /// no pair list holds a wall for it.
     adhesion: Option<Adhesion<D>>,
@@ -390,7 +375,8 @@ impl<const D: usize> FlowSolver<D> {
         };
         if let Some(cal) = &solver.pair {
             let walls = &solver.positions[p.n_fluid..];
-            solver.adhesion = Some(Adhesion::new(walls, &solver.domain, &cal.table)?);
+            let adhesion = Adhesion::new(walls, &solver.domain, &cal.table, cal.profile.e0)?;
+            solver.adhesion = Some(adhesion);
         }
         solver.rebuild_neighbors()?;
         if solver.params.density_method == DensityMethod::Summation {
@@ -415,8 +401,10 @@ impl<const D: usize> FlowSolver<D> {
             let reach = cal.profile.cutoff + self.params.skin;
             let far = CellList::new(&self.positions[..nf], &self.domain, reach)?;
             let list = HalfList::shell(&far, &self.positions, nf, radius);
-            let sums = self.far_pairs.take().map_or_else(Vec::new, |f| f.1);
-            self.far_pairs = Some((list, sums));
+            match &mut self.far_pairs {
+                Some(far) => far.list = list,
+                None => self.far_pairs = Some(FarPairs::new(list)),
+            }
         }
         self.wall_neighbors = NeighborList::cross(&fluid_cells, &self.positions[nf..], None);
         // The field is fitted per particle, in the new numbering.
@@ -540,8 +528,7 @@ impl<const D: usize> FlowSolver<D> {
             neighbors: &self.pairs,
             kernels: &self.pair_kernels,
             domain: &self.domain,
-            // None in single-phase runs.
-            far: self.far_pairs.as_mut().map(|(list, sums)| (&*list, sums)),
+            far: self.far_pairs.as_mut(),
             laplacian_factor: self.laplacian_factor,
             body_acceleration: &self.params.body_acceleration,
         };
@@ -560,14 +547,14 @@ impl<const D: usize> FlowSolver<D> {
                     &cal.table,
                     cal.profile.cutoff,
                 );
-                sweep.run(out, &fields, &materials);
+                out.fill(sweep, &fields, &materials);
             }
             _ => {
                 let materials = SinglePhase {
                     mass: eos.mass,
                     viscosity: self.params.viscosity,
                 };
-                sweep.run(out, &fields, &materials);
+                out.fill(sweep, &fields, &materials);
             }
         }
         if self.params.one_sweep() {
@@ -659,7 +646,7 @@ impl<const D: usize> FlowSolver<D> {
             let n = self.number_density[..nf].par_iter_mut();
             n.zip(&self.density_rate).for_each(|(n, r)| *n += half * r);
         }
-        self.travelled += vmax2.sqrt() * dt;
+        // The most any particle may have moved this step.
         let mut moved = vmax2.sqrt() * dt;
         clock.lap(&mut self.timings.integration);
         if self.params.shifting > 0.0 {
@@ -680,17 +667,14 @@ impl<const D: usize> FlowSolver<D> {
                 *x = self.domain.wrap(*x + s);
                 smax = smax.max(s.norm_squared());
             }
-            self.travelled += smax.sqrt();
             moved += smax.sqrt();
         }
+        self.travelled += moved;
         clock.lap(&mut self.timings.density);
         if 2.0 * self.travelled > self.params.skin {
             self.rebuild_neighbors()?;
-        } else if let (Some(adhesion), Some(cal)) = (&mut self.adhesion, &self.pair) {
-            adhesion.travelled += moved;
-            if adhesion.travelled > Adhesion::<D>::REFIT_DISTANCE * cal.profile.e0 {
-                adhesion.refit(&self.positions[..nf]);
-            }
+        } else if let Some(adhesion) = &mut self.adhesion {
+            adhesion.moved(moved, &self.positions[..nf]);
         }
         clock.lap(&mut self.timings.neighbors);
         match self.params.density_method {

@@ -1,4 +1,4 @@
-//! Helpers shared by the validation tests: analytic scenes built without files.
+//! Helpers shared by the tests: analytic scenes built without files, and the binary.
 #![allow(dead_code)]
 
 use porekit::geometry::primitives::Slit;
@@ -114,4 +114,17 @@ pub fn fluid_box<const D: usize>(length: Real, dx: Real, ratio: Real) -> Scene<D
     build_scene(&everywhere, &params, 1.0, None, 0, "box".into())
         .unwrap()
         .0
+}
+
+/// `porekit --threads 2 ARGS` (two worker threads: the tests run in parallel). HDF5 file
+/// locking is off: an HDF5 file one test writes can be inherited, with its flock lock, by a
+/// porekit child another test forks at that moment, and a child reading the file would then
+/// see it locked (EAGAIN).
+pub fn porekit(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_porekit"))
+        .args(["--threads", "2"])
+        .args(args)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
+        .output()
+        .expect("cannot start porekit")
 }
