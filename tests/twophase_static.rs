@@ -134,29 +134,31 @@ fn fit_circle(pts: &[(Real, Real)]) -> (Real, Real, Real) {
     (a, b, (c + a * a + b * b).sqrt())
 }
 
-/// T3: a half-disc of phase 0 on the bottom wall of a wide slit relaxes to a cap; the angle
-/// from a circle fitted to its interface particles (those above a band of 2 spacings over the
-/// wall), `cos theta = -y_c / R`.
-fn sessile_angle(theta: Real) -> Real {
-    let (length, height, r0) = (120.0, 36.0, 14.0);
+/// T3: a circular cap of phase 0 (area 1 136, so the cap at `theta` is at least 15
+/// spacings high and 30 across: R = 112, 55, 27, 20, 19 for 30, 50, 90, 130, 150 deg) started
+/// at `start` deg on the bottom wall of a wide slit relaxes; the angle from a circle fitted to
+/// its interface particles (those above a band of 2 spacings over the wall),
+/// `cos theta = -y_c / R`.
+fn sessile_angle(theta: Real, start: Real) -> Real {
+    let (length, height, area) = (200.0, 48.0, 1136.0);
     let scene = common::two_phase_slit_2d(height, 1.0, length);
     let x0 = 0.5 * length;
     let n = scene.particles.n_fluid;
+    let t0 = start.to_radians();
+    let r0 = (area / (t0 - t0.sin() * t0.cos())).sqrt();
+    let y0 = -r0 * t0.cos();
     let phase: Vec<u8> = scene.particles.positions[..n]
         .iter()
-        .map(|x| u8::from(((x[0] - x0).powi(2) + x[1] * x[1]).sqrt() >= r0))
+        .map(|x| u8::from(((x[0] - x0).powi(2) + (x[1] - y0).powi(2)).sqrt() >= r0))
         .collect();
     let mut params = two_phase_params::<2>(1.0, theta, 8.0);
-    params.viscosity = 0.5;
+    params.viscosity = 0.1;
     if let Some(ifc) = params.interface.as_mut() {
-        ifc.viscosity = 0.5;
+        ifc.viscosity = 0.1;
     }
     let mut s = FlowSolver::with_phases(&scene, params, phase).unwrap();
-    let t_end = 600.0;
-    for k in 1..=6 {
-        s.advance_to(t_end * k as Real / 6.0).unwrap();
-        s.check().unwrap();
-    }
+    s.advance_to(600.0).unwrap();
+    s.check().unwrap();
     let cells =
         porekit::neighbors::NeighborList::build(&s.positions[..n], 0..n, &s.domain, 1.5).unwrap();
     let mut pts = Vec::new();
@@ -175,21 +177,24 @@ fn sessile_angle(theta: Real) -> Real {
     }
     let (_, yc, r) = fit_circle(&pts);
     let got = (-yc / r).clamp(-1.0, 1.0).acos().to_degrees();
-    eprintln!("theta {theta}: measured {got:.1} deg (R {r:.1}, {} interface particles, ke {:.2e}, {} steps)", pts.len(), s.kinetic_energy(), s.steps);
+    eprintln!("theta {theta} from {start}: measured {got:.1} deg (R {r:.1}, {} interface particles, ke {:.2e}, {} steps)", pts.len(), s.kinetic_energy(), s.steps);
     got
 }
 
-/// Misses VALIDATION T3 after 600 time units (the tolerance is 5 deg): measured 43.5, 55.3,
-/// 91.5, 127.8, 142.4 deg for 30, 50, 90, 130, 150 (README "Two-phase"). Keeping the solid
-/// through the pair-force reach moved them 4-5 deg towards the targets (it was 48.5, 60.0,
-/// 91.2, 123.0); the drops are still spreading (at 2000 time units 30 deg measures 38.8), and a
-/// 30 deg cap only 5 spacings high lies within the pair force's reach of the wall.
+/// Misses VALIDATION T3: the contact lines pin, so a cap keeps much of the angle it starts
+/// with. Measured 2026-12-15 (caps of area 1 136 started 10 deg above and below the target,
+/// 600 time units, viscosity 0.1): see the README, "Contact angle (T3) misses". Started at
+/// 20 deg, a 30-deg drop stayed at 19.3 deg; started at 40 deg it spread to 37.0 and stalled.
+/// The meniscus of a 30-spacing slit, which moves from flat, gives the set angle from its
+/// capillary pressure (`cos theta = dp b / (2 sigma)`: 30.1 deg for 30).
 #[test]
-#[ignore = "misses the 5 deg tolerance; see the doc comment"]
+#[ignore = "misses the 5 deg tolerance: contact-angle hysteresis; see the doc comment"]
 fn sessile_contact_angles_2d() {
     let mut worst: Real = 0.0;
     for theta in [30.0, 50.0, 90.0, 130.0, 150.0] {
-        worst = worst.max((sessile_angle(theta) - theta).abs());
+        for start in [theta - 10.0, theta + 10.0] {
+            worst = worst.max((sessile_angle(theta, start) - theta).abs());
+        }
     }
     assert!(worst <= 5.0, "worst contact-angle error {worst:.1} deg");
 }
@@ -249,4 +254,37 @@ fn high_density_ratio_droplet_is_stable() {
         worst < spec.sigma / fluids[0].viscosity,
         "max speed {worst}"
     );
+}
+
+/// In a periodic box without walls every pair term is antisymmetric, the far pair forces'
+/// impulses (`physics::momentum::FarPairs`, summed every third step with weight 3) included:
+/// a relaxing droplet's total momentum stays at round-off while its particles move.
+#[test]
+fn two_phase_momentum_is_conserved() {
+    let length = 32.0;
+    let scene = common::fluid_box::<2>(length, 1.0, 1.3);
+    let centre = Vector::<2>::repeat(0.5 * length);
+    let phase: Vec<u8> = scene.particles.positions[..scene.particles.n_fluid]
+        .iter()
+        .map(|x| u8::from((x - centre).norm() >= 8.0))
+        .collect();
+    let mut params = two_phase_params::<2>(1.0, 90.0, 10.0);
+    if let Some(ifc) = params.interface.as_mut() {
+        ifc.density = 0.5;
+    }
+    let mut s = FlowSolver::with_phases(&scene, params, phase).unwrap();
+    let (mut p, mut motion) = (Vector::<2>::zeros(), 0.0);
+    for _ in 0..300 {
+        let dt = s.stable_dt();
+        s.step(dt).unwrap();
+        p = Vector::<2>::zeros();
+        motion = 0.0;
+        for i in 0..s.n_fluid {
+            p += s.mass_of(i) * s.velocity[i];
+            motion += s.mass_of(i) * s.velocity[i].norm();
+        }
+    }
+    eprintln!("momentum {:.2e}, sum of |m v| {motion:.2e}", p.norm());
+    assert!(motion > 1e-3, "the drop relaxes: sum |m v| = {motion}");
+    assert!(p.norm() < 1e-10 * motion, "momentum {p} against {motion}");
 }

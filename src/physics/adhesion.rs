@@ -1,14 +1,14 @@
-//! Pair force of the frozen wall particles on the fluid (adhesion), linearised in time.
+//! Pair force of the frozen wall particles on the fluid (adhesion), linearised per particle.
 //!
 //! Per unit strength the walls exert `G(x) = sum_w f(|x - x_w|^2) (x - x_w)` on a fluid
 //! particle at `x` (`f` the pair profile, `physics::pairforce`): a static field, since the
-//! walls never move. [`Adhesion::refit`] evaluates it with its Jacobian
-//! `J = sum_w [f I + 2 f' (x - x_w)(x - x_w)^T]` at every fluid particle's position `x0`, and
-//! until the next fit `G(x) = G(x0) + J (x - x0)`. The neglected second-order term is about
+//! walls never move. Each fluid particle carries a fit of it, `G` and its Jacobian
+//! `J = sum_w [f I + 2 f' (x - x_w)(x - x_w)^T]` at a position `x0`, and uses
+//! `G(x) = G(x0) + J (x - x0)`. The neglected second-order term is about
 //! `0.7 (|x - x0| / e0)^2` of the peak force (`e0` the profile's short width; measured in the
-//! test), so the solver refits once the fastest particle may have moved
-//! [`Adhesion::REFIT_DISTANCE`] `e0`: at most 0.7 % of the peak force. The wall pairs, most of
-//! the pair-force work in a pore, are then summed every few steps instead of every step.
+//! test), so a particle is fitted again once it is [`Adhesion::REFIT_DISTANCE`] `e0` from its
+//! fit: at most 0.7 % of the peak force. The wall pairs, most of the pair-force work in a
+//! pore, are then summed only for the particles that moved, not every step for all.
 
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::{CellList, NeighborError};
@@ -16,84 +16,114 @@ use crate::physics::pairforce::FactorTable;
 use nalgebra::SMatrix;
 use rayon::prelude::*;
 
-/// The walls, binned once, and `G` with its Jacobian about each fluid particle's position at
-/// the last fit.
+/// `G` and its Jacobian about one position.
+#[derive(Clone, Copy, Debug)]
+struct Fit<const D: usize> {
+    origin: Vector<D>,
+    force: Vector<D>,
+    jacobian: SMatrix<Real, D, D>,
+}
+
+/// The walls, binned once, and each fluid particle's fit of `G`.
 pub struct Adhesion<const D: usize> {
     walls: CellList<D>,
     table: FactorTable,
-    /// Travel after which the field is refitted (m): [`Adhesion::REFIT_DISTANCE`] `e0`.
-    refit_distance: Real,
-    /// Distance the fastest fluid particle may have moved since the fit (m).
-    travelled: Real,
-    origin: Vec<Vector<D>>,
-    force: Vec<Vector<D>>,
-    jacobian: Vec<SMatrix<Real, D, D>>,
+    /// Squared distance from its fit at which a particle is fitted again (m^2).
+    refit_distance2: Real,
+    fits: Vec<Fit<D>>,
+    /// Particle fits so far (diagnostics).
+    pub particle_fits: usize,
 }
 
 impl<const D: usize> Adhesion<D> {
-    /// Largest distance, in units of the profile's short width `e0`, that a particle may move
-    /// between fits.
+    /// Largest distance, in units of the profile's short width `e0`, that a particle may be
+    /// from its fit.
     pub const REFIT_DISTANCE: Real = 0.1;
 
-    /// The field of the wall particles `walls` with the profile `table` of short width `e0`;
-    /// fit it with [`Adhesion::refit`] before use.
+    /// The field of the wall particles `walls` with the profile `table` of short width `e0`,
+    /// fitted about the positions `fluid` (the particle numbering [`Adhesion::add_to`] then
+    /// uses).
     pub fn new(
         walls: &[Vector<D>],
+        fluid: &[Vector<D>],
         domain: &Domain<D>,
         table: &FactorTable,
         e0: Real,
     ) -> Result<Self, NeighborError> {
-        Ok(Self {
+        let mut adhesion = Self {
             walls: CellList::new(walls, domain, table.cutoff2().sqrt())?,
             table: table.clone(),
-            refit_distance: Self::REFIT_DISTANCE * e0,
-            travelled: 0.0,
-            origin: Vec::new(),
-            force: Vec::new(),
-            jacobian: Vec::new(),
-        })
+            refit_distance2: (Self::REFIT_DISTANCE * e0).powi(2),
+            fits: Vec::new(),
+            particle_fits: 0,
+        };
+        adhesion.fits = fluid.par_iter().map(|x| adhesion.fit(x)).collect();
+        adhesion.particle_fits = fluid.len();
+        Ok(adhesion)
     }
 
-    /// Fit about the positions `fluid` (the particle numbering [`Adhesion::at`] then uses).
-    pub fn refit(&mut self, fluid: &[Vector<D>]) {
+    /// `G` and `J` at `x`.
+    fn fit(&self, x: &Vector<D>) -> Fit<D> {
         let (cutoff2, table) = (self.table.cutoff2(), &self.table);
-        let walls = &self.walls;
-        (self.force, self.jacobian) = fluid
-            .par_iter()
-            .map(|x| {
-                let mut g = Vector::<D>::zeros();
-                let mut jac = SMatrix::<Real, D, D>::zeros();
-                walls.for_each_near(x, |_, d, r2| {
-                    if r2 < cutoff2 {
-                        let f = table.factor(r2);
-                        g += f * d;
-                        jac += 2.0 * table.slope(r2) * d * d.transpose();
-                        for a in 0..D {
-                            jac[(a, a)] += f;
-                        }
-                    }
-                });
-                (g, jac)
-            })
-            .unzip();
-        self.origin.clear();
-        self.origin.extend_from_slice(fluid);
-        self.travelled = 0.0;
-    }
-
-    /// The fluid particles may each have moved up to `distance` more (m): refit about
-    /// `fluid` once the travel since the fit passes the refit distance.
-    pub fn moved(&mut self, distance: Real, fluid: &[Vector<D>]) {
-        self.travelled += distance;
-        if self.travelled > self.refit_distance {
-            self.refit(fluid);
+        let mut force = Vector::<D>::zeros();
+        let mut jacobian = SMatrix::<Real, D, D>::zeros();
+        self.walls.for_each_near(x, |_, d, r2| {
+            if r2 < cutoff2 {
+                let f = table.factor(r2);
+                force += f * d;
+                jacobian += 2.0 * table.slope(r2) * d * d.transpose();
+                for a in 0..D {
+                    jacobian[(a, a)] += f;
+                }
+            }
+        });
+        Fit {
+            origin: *x,
+            force,
+            jacobian,
         }
     }
 
-    /// `G` at `x` for fluid particle `i`.
-    #[inline(always)]
-    pub fn at(&self, i: usize, x: &Vector<D>, domain: &Domain<D>) -> Vector<D> {
-        self.force[i] + self.jacobian[i] * domain.min_image(x - self.origin[i])
+    /// The fluid particles were renumbered: new particle `k` is old particle `order[k]`.
+    pub fn renumber(&mut self, order: &[u32]) {
+        let old = std::mem::take(&mut self.fits);
+        self.fits = order.iter().map(|&o| old[o as usize]).collect();
+    }
+
+    /// `accel[i] += scale(i) G(x_i)` for every fluid particle `i` at `fluid[i]`, fitting
+    /// again those that moved the refit distance from their fit.
+    pub fn add_to(
+        &mut self,
+        accel: &mut [Vector<D>],
+        fluid: &[Vector<D>],
+        scale: impl Fn(usize) -> Real + Sync,
+        domain: &Domain<D>,
+    ) {
+        let mut fits = std::mem::take(&mut self.fits);
+        let this = &*self;
+        let refits: usize = (accel, fluid, &mut fits)
+            .into_par_iter()
+            .enumerate()
+            .map(|(i, (a, x, fit))| {
+                let mut d = domain.min_image(x - fit.origin);
+                let refit = d.norm_squared() > this.refit_distance2;
+                if refit {
+                    *fit = this.fit(x);
+                    d = Vector::<D>::zeros();
+                }
+                *a += scale(i) * (fit.force + fit.jacobian * d);
+                usize::from(refit)
+            })
+            .sum();
+        self.fits = fits;
+        self.particle_fits += refits;
+    }
+
+    /// `G` at `x` for fluid particle `i` from its fit.
+    #[cfg(test)]
+    fn at(&self, i: usize, x: &Vector<D>, domain: &Domain<D>) -> Vector<D> {
+        let fit = &self.fits[i];
+        fit.force + fit.jacobian * domain.min_image(x - fit.origin)
     }
 }
 
@@ -126,8 +156,7 @@ mod tests {
                 }
             }
         }
-        let mut fit = Adhesion::new(&walls, &domain, &table, profile.e0).unwrap();
-        fit.refit(&fluid);
+        let fit = Adhesion::new(&walls, &fluid, &domain, &table, profile.e0).unwrap();
         // The walls within the cutoff at the fit, with the profile continued past the cutoff:
         // a wall crossing it is left out until the next fit (the cut force there is 0.3 % of
         // the profile's peak).

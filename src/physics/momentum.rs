@@ -58,9 +58,21 @@ pub trait Materials: Sync {
     /// Dynamic viscosity between fluid particle `i` and particle `j` (fluid or wall; a wall
     /// takes `i`'s) (Pa s).
     fn pair_viscosity(&self, i: usize, j: usize) -> Real;
-    /// Pair force on `i` from `j` divided by `x_i - x_j`, for `r2 = |x_i - x_j|^2` (any
-    /// particle `j`: fluid or wall).
-    fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real;
+    /// Strength of the pair force between particles `i` and `j` (fluid or wall).
+    fn pair_strength(&self, i: usize, j: usize) -> Real;
+    /// Pair force per unit strength divided by the separation, at `r2` (0 beyond the
+    /// cutoff).
+    fn pair_shape(&self, r2: Real) -> Real;
+    /// Pair force on `i` from `j` divided by `x_i - x_j`, for `r2 = |x_i - x_j|^2`.
+    #[inline(always)]
+    fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real {
+        let s = self.pair_strength(i, j);
+        if s == 0.0 {
+            0.0
+        } else {
+            s * self.pair_shape(r2)
+        }
+    }
     /// Reach of the pair force (0 without one).
     fn pair_cutoff(&self) -> Real;
 }
@@ -82,7 +94,11 @@ impl Materials for SinglePhase {
         self.viscosity
     }
     #[inline(always)]
-    fn pair_factor(&self, _: usize, _: usize, _: Real) -> Real {
+    fn pair_strength(&self, _: usize, _: usize) -> Real {
+        0.0
+    }
+    #[inline(always)]
+    fn pair_shape(&self, _: Real) -> Real {
         0.0
     }
     #[inline(always)]
@@ -142,13 +158,12 @@ impl Materials for TwoPhase<'_> {
         self.viscosity[self.phase[i] as usize][self.material(j)]
     }
     #[inline(always)]
-    fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real {
-        let s = self.strengths.s[self.material(i)][self.material(j)];
-        if s == 0.0 {
-            0.0
-        } else {
-            s * self.table.factor(r2)
-        }
+    fn pair_strength(&self, i: usize, j: usize) -> Real {
+        self.strengths.s[self.material(i)][self.material(j)]
+    }
+    #[inline(always)]
+    fn pair_shape(&self, r2: Real) -> Real {
+        self.table.factor(r2)
     }
     #[inline(always)]
     fn pair_cutoff(&self) -> Real {
@@ -209,14 +224,20 @@ impl<'a, 'f, const D: usize, M: Materials> PairTerm<'a, 'f, D, M> {
         domain: &Domain<D>,
     ) -> &'s [Vector<D>] {
         match far {
-            Some(far) if M::PAIR_FORCES => {
+            Some(far) if M::PAIR_FORCES && far.weight != 0.0 => {
+                let weight = far.weight;
                 let cutoff2 = self.materials.pair_cutoff().powi(2);
                 far.sums.resize(far.list.n_fluid(), Vector::<D>::zeros());
                 let (pos, materials) = (self.f.positions, self.materials);
+                // Unlike fluids do not attract (`Strengths`): skip them before the distance.
                 let far_term = |i: usize, j: usize| {
+                    let s = weight * materials.pair_strength(i, j);
+                    if s == 0.0 {
+                        return None;
+                    }
                     let d = domain.min_image(pos[i] - pos[j]);
                     let r2 = d.norm_squared();
-                    (r2 < cutoff2).then(|| materials.pair_factor(i, j, r2) * d)
+                    (r2 < cutoff2).then(|| s * materials.pair_shape(r2) * d)
                 };
                 far.list.sum(&mut far.scratch, &mut far.sums, far_term);
                 &far.sums
@@ -241,19 +262,45 @@ impl<'a, 'f, const D: usize, M: Materials> PairTerm<'a, 'f, D, M> {
 
 /// Two-phase runs: the pairs beyond the kernel support within the pair-force cutoff, which
 /// feel only the pair force, and the force sums over them.
+///
+/// These are most of a two-phase step's pairs, and their forces, smooth on the scale of the
+/// profile's width, vary slowly; so they take a multiple time step (the impulse form of
+/// r-RESPA, Tuckerman, Berne & Martyna 1992): summed at every [`FarPairs::EVERY`]-th force
+/// evaluation with weight `EVERY`, left out at the others. The scheme stays time-reversible
+/// and symplectic for the conservative part (a held force would lag and pump oscillations),
+/// and each impulse is pairwise antisymmetric, so momentum is conserved.
 pub struct FarPairs<const D: usize> {
     pub list: HalfList,
     sums: Vec<Vector<D>>,
     scratch: Vec<Vector<D>>,
+    /// Weight of the far forces at this evaluation: `EVERY` or 0.
+    weight: Real,
 }
 
 impl<const D: usize> FarPairs<D> {
+    /// Force evaluations per far-pair sum. At 2 the two-phase validation (T1 in 2D and 3D,
+    /// T5, the density-ratio-1000 drop) moved within its noise; at 3, though the outer step
+    /// (3 dt) is still just below half the period of the fastest acoustic mode (about 6 dt at
+    /// the acoustic limit), where impulse schemes resonate, the 3D Young-Laplace drop at
+    /// R = 8 rose 1.7 % and the fitted sigma went from +3.5 % to +8.0 %.
+    pub const EVERY: usize = 2;
+
     pub fn new(list: HalfList) -> Self {
         Self {
             list,
             sums: Vec::new(),
             scratch: Vec::new(),
+            weight: 1.0,
         }
+    }
+
+    /// Set the weight for force evaluation number `k` (counted from 0 at the start).
+    pub fn at_evaluation(&mut self, k: usize) {
+        self.weight = if k.is_multiple_of(Self::EVERY) {
+            Self::EVERY as Real
+        } else {
+            0.0
+        };
     }
 }
 

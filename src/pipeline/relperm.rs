@@ -309,6 +309,8 @@ fn displacement<const D: usize>(
         "converged": outcome.converged,
         "steps": solver.steps,
         "step_seconds": solver.timings,
+        "neighbor_builds": solver.neighbor_builds,
+        "wall_field_fits": solver.wall_field_fits(),
         "simulated_time": solver.time,
         "permeability_m2": k,
         "permeability_mD": k / MILLIDARCY,

@@ -274,11 +274,14 @@ pub struct FlowSolver<const D: usize> {
     pair_kernels: PairKernels,
     /// `p / n^2` and `1 / n` of every particle at the last force evaluation.
     pair_factors: (Vec<Real>, Vec<Real>),
-    /// Distance the fastest particle may have covered since the last neighbour build (m).
-    travelled: Real,
+    /// Fluid positions at the last neighbour build: the lists hold until some particle has
+    /// moved half the skin from its place there.
+    built_at: Vec<Vector<D>>,
     pub time: Real,
     pub steps: usize,
     pub neighbor_builds: usize,
+    /// Force evaluations so far (one per step and one at the start).
+    force_evaluations: usize,
     pub timings: StepTimings,
 }
 
@@ -366,16 +369,18 @@ impl<const D: usize> FlowSolver<D> {
             rate_scratch: Vec::new(),
             pair_kernels: PairKernels::new(&kernel),
             pair_factors: (Vec::new(), Vec::new()),
-            travelled: 0.0,
+            built_at: Vec::new(),
             time: 0.0,
             steps: 0,
             neighbor_builds: 0,
+            force_evaluations: 0,
             timings: StepTimings::default(),
             params,
         };
         if let Some(cal) = &solver.pair {
             let walls = &solver.positions[p.n_fluid..];
-            let adhesion = Adhesion::new(walls, &solver.domain, &cal.table, cal.profile.e0)?;
+            let fluid = &solver.positions[..solver.n_fluid];
+            let adhesion = Adhesion::new(walls, fluid, &solver.domain, &cal.table, cal.profile.e0)?;
             solver.adhesion = Some(adhesion);
         }
         solver.rebuild_neighbors()?;
@@ -407,11 +412,8 @@ impl<const D: usize> FlowSolver<D> {
             }
         }
         self.wall_neighbors = NeighborList::cross(&fluid_cells, &self.positions[nf..], None);
-        // The field is fitted per particle, in the new numbering.
-        if let Some(adhesion) = &mut self.adhesion {
-            adhesion.refit(&self.positions[..nf]);
-        }
-        self.travelled = 0.0;
+        self.built_at.clear();
+        self.built_at.extend_from_slice(&self.positions[..nf]);
         self.neighbor_builds += 1;
         Ok(())
     }
@@ -436,6 +438,9 @@ impl<const D: usize> FlowSolver<D> {
         permute(&mut self.shift, order);
         permute(&mut self.phase, order);
         permute(&mut self.fluid_id, order);
+        if let Some(adhesion) = &mut self.adhesion {
+            adhesion.renumber(order);
+        }
     }
 
     /// Scene index of each fluid particle.
@@ -524,6 +529,10 @@ impl<const D: usize> FlowSolver<D> {
             pressure_over_n2: p_n2,
             inverse_number_density: inv_n,
         };
+        if let Some(far) = &mut self.far_pairs {
+            far.at_evaluation(self.force_evaluations);
+        }
+        self.force_evaluations += 1;
         let sweep = MomentumSweep {
             neighbors: &self.pairs,
             kernels: &self.pair_kernels,
@@ -561,16 +570,27 @@ impl<const D: usize> FlowSolver<D> {
             let out = self.accel.par_iter_mut().zip(&mut self.density_rate);
             out.zip(&self.rates).for_each(|((a, r), ra)| (*r, *a) = *ra);
         }
-        if let (Some(adhesion), Some(cal)) = (&self.adhesion, &self.pair) {
-            let (phase, phase_mass, domain) = (&self.phase, self.phase_mass, &self.domain);
+        if let (Some(adhesion), Some(cal)) = (&mut self.adhesion, &self.pair) {
+            let (phase, phase_mass) = (&self.phase, self.phase_mass);
             let wall_strength = cal.strengths.s.map(|row| row[2]);
-            let x = &self.positions;
-            self.accel.par_iter_mut().enumerate().for_each(|(i, a)| {
-                let per_mass = wall_strength[phase[i] as usize] / phase_mass[phase[i] as usize];
-                *a += per_mass * adhesion.at(i, &x[i], domain);
-            });
+            let per_mass =
+                |i: usize| wall_strength[phase[i] as usize] / phase_mass[phase[i] as usize];
+            adhesion.add_to(
+                &mut self.accel,
+                &self.positions[..nf],
+                per_mass,
+                &self.domain,
+            );
         }
         clock.lap(&mut self.timings.forces);
+    }
+
+    /// Fits of the wall field so far, in fits of every fluid particle (two-phase runs,
+    /// `physics::adhesion`).
+    pub fn wall_field_fits(&self) -> Real {
+        self.adhesion.as_ref().map_or(0.0, |a| {
+            a.particle_fits as Real / self.n_fluid.max(1) as Real
+        })
     }
 
     /// Largest fluid speed (m/s).
@@ -631,14 +651,15 @@ impl<const D: usize> FlowSolver<D> {
         let half = 0.5 * dt;
         let domain = self.domain;
         let one_sweep = self.params.one_sweep();
-        let vmax2 = self.velocity[..nf]
+        let mut moved2 = self.velocity[..nf]
             .par_iter_mut()
             .zip(&mut self.positions[..nf])
             .zip(&self.accel)
-            .map(|((v, x), a)| {
+            .zip(&self.built_at)
+            .map(|(((v, x), a), x0)| {
                 *v += half * a;
                 *x = domain.wrap(*x + dt * *v);
-                v.norm_squared()
+                domain.min_image(*x - x0).norm_squared()
             })
             .reduce(|| 0.0, Real::max);
         if one_sweep {
@@ -646,8 +667,6 @@ impl<const D: usize> FlowSolver<D> {
             let n = self.number_density[..nf].par_iter_mut();
             n.zip(&self.density_rate).for_each(|(n, r)| *n += half * r);
         }
-        // The most any particle may have moved this step.
-        let mut moved = vmax2.sqrt() * dt;
         clock.lap(&mut self.timings.integration);
         if self.params.shifting > 0.0 {
             let max_step = 0.01 * self.kernel.h;
@@ -662,19 +681,18 @@ impl<const D: usize> FlowSolver<D> {
                 self.params.shifting,
                 max_step,
             );
-            let mut smax: Real = 0.0;
-            for (x, s) in self.positions[..nf].iter_mut().zip(&self.shift) {
+            moved2 = 0.0;
+            let shifted = self.positions[..nf].iter_mut().zip(&self.shift);
+            for ((x, s), x0) in shifted.zip(&self.built_at) {
                 *x = self.domain.wrap(*x + s);
-                smax = smax.max(s.norm_squared());
+                moved2 = moved2.max(self.domain.min_image(*x - x0).norm_squared());
             }
-            moved += smax.sqrt();
         }
-        self.travelled += moved;
         clock.lap(&mut self.timings.density);
-        if 2.0 * self.travelled > self.params.skin {
+        // A pair beyond `support + skin` at the build comes within the support only once
+        // some particle has moved half the skin.
+        if 4.0 * moved2 > self.params.skin * self.params.skin {
             self.rebuild_neighbors()?;
-        } else if let Some(adhesion) = &mut self.adhesion {
-            adhesion.moved(moved, &self.positions[..nf]);
         }
         clock.lap(&mut self.timings.neighbors);
         match self.params.density_method {
