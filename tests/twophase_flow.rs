@@ -131,10 +131,10 @@ impl porekit::geometry::LevelSet<2> for PiercedBlock {
 /// Poiseuille flow behind the meniscus gives `d/dt [mu L^2/2 + mu2 (l_c L - L^2/2)] =
 /// sigma b cos(theta) / 6` (VALIDATION T4 with the second fluid): linear in time.
 ///
-/// Misses the 15 % tolerance: X grows linearly in time, but at 35 % of the slope for 30 deg
-/// (apparent angle 72.2 deg; 31 % and 74.5 deg with walls only 2.6 spacings thick). The static
-/// angle is itself 13 deg off (`twophase_static::sessile_contact_angles_2d`), and the moving
-/// contact line adds dissipation the formula does not have.
+/// Misses the 15 % tolerance: X grows linearly in time, but at 33 % of the slope for 30 deg
+/// (apparent angle 73.4 deg, measured 2026-12-15; 31 % and 74.5 deg with walls only 2.6
+/// spacings thick). The contact lines pin (`twophase_static::sessile_contact_angles_2d`), and
+/// the moving contact line adds dissipation the formula does not have.
 #[test]
 #[ignore = "misses the 15 % tolerance; see the doc comment"]
 fn capillary_imbibition_lucas_washburn() {

@@ -181,12 +181,13 @@ fn sessile_angle(theta: Real, start: Real) -> Real {
     got
 }
 
-/// Misses VALIDATION T3: the contact lines pin, so a cap keeps much of the angle it starts
-/// with. Measured 2026-12-15 (caps of area 1 136 started 10 deg above and below the target,
-/// 600 time units, viscosity 0.1): see the README, "Contact angle (T3) misses". Started at
-/// 20 deg, a 30-deg drop stayed at 19.3 deg; started at 40 deg it spread to 37.0 and stalled.
-/// The meniscus of a 30-spacing slit, which moves from flat, gives the set angle from its
-/// capillary pressure (`cos theta = dp b / (2 sigma)`: 30.1 deg for 30).
+/// Misses VALIDATION T3: the contact lines pin, so a cap keeps part of the angle it starts
+/// with. Measured 2026-12-15 (440 s), started 10 deg below / above each target:
+/// 30: 19.2 / 36.0; 50: 41.8 / 53.3; 90: 86.4 / 93.5; 130: 125.4 / 136.5; 150: 147.1 / 161.5
+/// (worst 11.5 deg). The windows are centred within 2.5 deg of the targets up to 130 deg, and
+/// the meniscus of a 30-spacing slit, which moves from flat, gives the set angle from its
+/// capillary pressure (`cos theta = dp b / (2 sigma)`: 30.1 deg for 30): the calibration holds
+/// where the line moves, the pinning is what fails.
 #[test]
 #[ignore = "misses the 5 deg tolerance: contact-angle hysteresis; see the doc comment"]
 fn sessile_contact_angles_2d() {
