@@ -193,4 +193,49 @@ mod tests {
         let at_refit = worst_error(Adhesion::<2>::REFIT_DISTANCE * e0);
         assert!(at_refit < 0.007, "{at_refit}");
     }
+
+    /// `add_to` refits exactly the particles that left their fit by more than the refit
+    /// distance, and those then get the field at their new position.
+    #[test]
+    fn add_to_refits_only_the_particles_that_moved() {
+        let profile = PairProfile::new(5.0, 2);
+        let table = FactorTable::new(&profile);
+        let domain = Domain::<2>::new(
+            Vector::<2>::zeros(),
+            Vector::<2>::new(24.0, 40.0),
+            [true, false],
+        );
+        let walls: Vec<Vector<2>> = (0..8 * 24)
+            .map(|k| Vector::<2>::new((k % 24) as Real + 0.5, (k / 24) as Real + 0.5))
+            .collect();
+        let fluid: Vec<Vector<2>> = (0..4 * 24)
+            .map(|k| Vector::<2>::new((k % 24) as Real + 0.5, (k / 24) as Real + 8.5))
+            .collect();
+        let mut adhesion = Adhesion::new(&walls, &fluid, &domain, &table, profile.e0).unwrap();
+        assert_eq!(adhesion.particle_fits, fluid.len());
+        // Even particles move past the refit distance, odd ones stay within it.
+        let limit = Adhesion::<2>::REFIT_DISTANCE * profile.e0;
+        let moved: Vec<Vector<2>> = fluid
+            .iter()
+            .enumerate()
+            .map(|(i, x)| x + Vector::<2>::new(if i % 2 == 0 { 1.5 } else { 0.5 } * limit, 0.0))
+            .collect();
+        let mut accel = vec![Vector::<2>::zeros(); fluid.len()];
+        adhesion.add_to(&mut accel, &moved, |_| 1.0, &domain);
+        assert_eq!(adhesion.particle_fits, fluid.len() + fluid.len() / 2);
+        let fresh = Adhesion::new(&walls, &moved, &domain, &table, profile.e0).unwrap();
+        let want: Vec<Vector<2>> = (0..moved.len())
+            .map(|i| fresh.at(i, &moved[i], &domain))
+            .collect();
+        let peak = want.iter().map(|g| g.norm()).fold(0.0, Real::max);
+        for i in 0..moved.len() {
+            if i % 2 == 0 {
+                assert_eq!(accel[i], want[i], "refitted particle {i}");
+            } else {
+                // Within the module's bound: 0.7 % of the peak force at the refit distance.
+                let err = (accel[i] - want[i]).norm();
+                assert!(err <= 0.007 * peak, "particle {i}: {err} of peak {peak}");
+            }
+        }
+    }
 }

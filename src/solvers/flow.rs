@@ -1030,3 +1030,81 @@ pub fn plan_run<const D: usize>(
     };
     (params, ctl)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::primitives::Slit;
+    use crate::kernel::KernelKind;
+    use crate::mesh::{build_scene, MeshParams, RelaxParams};
+    use crate::neighbors::naive_neighbors;
+
+    /// The lists are rebuilt once some particle has moved half the skin from its place at the
+    /// build: between rebuilds every pair within the kernel support is listed, also while
+    /// neighbours rush at each other.
+    #[test]
+    fn lists_hold_every_pair_within_the_support_between_rebuilds() {
+        let domain = Domain::new(
+            Vector::<2>::zeros(),
+            Vector::<2>::new(16.0, 8.0),
+            [true, false],
+        );
+        let params = MeshParams {
+            domain,
+            spacing: 1.0,
+            kernel: Kernel::new(KernelKind::WendlandC2, 1.3, 2),
+            flow_axis: 0,
+            relax: RelaxParams::default(),
+            solid_reach: 0.0,
+        };
+        let slit = Slit {
+            axis: 1,
+            lo: 0.0,
+            hi: 8.0,
+        };
+        let (scene, _) = build_scene(&slit, &params, 1.0, None, 0, String::new()).unwrap();
+        let spec = RunSpec {
+            density: 1.0,
+            viscosity: 0.02,
+            acceleration: Some(0.01),
+            ..RunSpec::default()
+        };
+        let (params, _) = plan_run(&scene, &spec, 0);
+        let mut s = FlowSolver::new(&scene, params).unwrap();
+        let nf = s.n_fluid;
+        let support = s.kernel.support;
+        // Random velocities of a tenth of the sound speed, so neighbours approach each other.
+        let mut seed = 99u64;
+        let c = s.eos.sound_speed;
+        for v in &mut s.velocity[..nf] {
+            for a in 0..2 {
+                v[a] = 0.2 * c * (crate::math::test_uniform(&mut seed) - 0.5);
+            }
+        }
+        for _ in 0..600 {
+            let dt = s.stable_dt();
+            s.step(dt).unwrap();
+            for i in 0..nf {
+                let listed = s.pairs.list.of(i);
+                for j in naive_neighbors(&s.positions, i, &s.domain, support) {
+                    let j = j as usize;
+                    // Fluid pairs are listed under the lower index, walls under the fluid.
+                    let (a, b) = if j < nf { (i.min(j), i.max(j)) } else { (i, j) };
+                    if a == i {
+                        assert!(listed.contains(&(b as u32)), "pair {a}-{b} missing");
+                    } else {
+                        assert!(
+                            s.pairs.list.of(a).contains(&(b as u32)),
+                            "pair {a}-{b} missing"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(
+            s.neighbor_builds > 2,
+            "{} builds: the test saw no rebuild",
+            s.neighbor_builds
+        );
+    }
+}
