@@ -24,6 +24,30 @@ struct Fit<const D: usize> {
     jacobian: SMatrix<Real, D, D>,
 }
 
+impl<const D: usize> Fit<D> {
+    /// `G` and `J` at `x` from the walls binned in `walls`.
+    fn at(walls: &CellList<D>, table: &FactorTable, x: &Vector<D>) -> Self {
+        let cutoff2 = table.cutoff2();
+        let mut force = Vector::<D>::zeros();
+        let mut jacobian = SMatrix::<Real, D, D>::zeros();
+        walls.for_each_near(x, |_, d, r2| {
+            if r2 < cutoff2 {
+                let f = table.factor(r2);
+                force += f * d;
+                jacobian += 2.0 * table.slope(r2) * d * d.transpose();
+                for a in 0..D {
+                    jacobian[(a, a)] += f;
+                }
+            }
+        });
+        Self {
+            origin: *x,
+            force,
+            jacobian,
+        }
+    }
+}
+
 /// The walls, binned once, and each fluid particle's fit of `G`.
 pub struct Adhesion<const D: usize> {
     walls: CellList<D>,
@@ -57,31 +81,12 @@ impl<const D: usize> Adhesion<D> {
             fits: Vec::new(),
             particle_fits: 0,
         };
-        adhesion.fits = fluid.par_iter().map(|x| adhesion.fit(x)).collect();
+        adhesion.fits = fluid
+            .par_iter()
+            .map(|x| Fit::at(&adhesion.walls, &adhesion.table, x))
+            .collect();
         adhesion.particle_fits = fluid.len();
         Ok(adhesion)
-    }
-
-    /// `G` and `J` at `x`.
-    fn fit(&self, x: &Vector<D>) -> Fit<D> {
-        let (cutoff2, table) = (self.table.cutoff2(), &self.table);
-        let mut force = Vector::<D>::zeros();
-        let mut jacobian = SMatrix::<Real, D, D>::zeros();
-        self.walls.for_each_near(x, |_, d, r2| {
-            if r2 < cutoff2 {
-                let f = table.factor(r2);
-                force += f * d;
-                jacobian += 2.0 * table.slope(r2) * d * d.transpose();
-                for a in 0..D {
-                    jacobian[(a, a)] += f;
-                }
-            }
-        });
-        Fit {
-            origin: *x,
-            force,
-            jacobian,
-        }
     }
 
     /// The fluid particles were renumbered: new particle `k` is old particle `order[k]`.
@@ -99,23 +104,21 @@ impl<const D: usize> Adhesion<D> {
         scale: impl Fn(usize) -> Real + Sync,
         domain: &Domain<D>,
     ) {
-        let mut fits = std::mem::take(&mut self.fits);
-        let this = &*self;
-        let refits: usize = (accel, fluid, &mut fits)
+        let (walls, table, limit2) = (&self.walls, &self.table, self.refit_distance2);
+        let refits: usize = (accel, fluid, &mut self.fits)
             .into_par_iter()
             .enumerate()
             .map(|(i, (a, x, fit))| {
                 let mut d = domain.min_image(x - fit.origin);
-                let refit = d.norm_squared() > this.refit_distance2;
+                let refit = d.norm_squared() > limit2;
                 if refit {
-                    *fit = this.fit(x);
+                    *fit = Fit::at(walls, table, x);
                     d = Vector::<D>::zeros();
                 }
                 *a += scale(i) * (fit.force + fit.jacobian * d);
                 usize::from(refit)
             })
             .sum();
-        self.fits = fits;
         self.particle_fits += refits;
     }
 

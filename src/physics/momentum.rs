@@ -217,15 +217,19 @@ impl<'a, 'f, const D: usize, M: Materials> PairTerm<'a, 'f, D, M> {
         radial * d + visc * (f.velocity[i] - f.velocity[j])
     }
 
-    /// Pair forces alone over `far`, into its sums; empty without pair forces.
+    /// Pair forces alone over `far`, into its sums, at the evaluations they are due (with
+    /// their weight); empty at the others and without pair forces.
     fn far_sums<'s>(
         &self,
         far: Option<&'s mut FarPairs<D>>,
         domain: &Domain<D>,
     ) -> &'s [Vector<D>] {
         match far {
-            Some(far) if M::PAIR_FORCES && far.weight != 0.0 => {
-                let weight = far.weight;
+            Some(far) if M::PAIR_FORCES => {
+                if !far.due() {
+                    return &[];
+                }
+                let weight = FarPairs::<D>::EVERY as Real;
                 let cutoff2 = self.materials.pair_cutoff().powi(2);
                 far.sums.resize(far.list.n_fluid(), Vector::<D>::zeros());
                 let (pos, materials) = (self.f.positions, self.materials);
@@ -273,8 +277,8 @@ pub struct FarPairs<const D: usize> {
     pub list: HalfList,
     sums: Vec<Vector<D>>,
     scratch: Vec<Vector<D>>,
-    /// Weight of the far forces at this evaluation: `EVERY` or 0.
-    weight: Real,
+    /// Force evaluations so far (one per step and one at the start).
+    evaluations: usize,
 }
 
 impl<const D: usize> FarPairs<D> {
@@ -290,17 +294,15 @@ impl<const D: usize> FarPairs<D> {
             list,
             sums: Vec::new(),
             scratch: Vec::new(),
-            weight: 1.0,
+            evaluations: 0,
         }
     }
 
-    /// Set the weight for force evaluation number `k` (counted from 0 at the start).
-    pub fn at_evaluation(&mut self, k: usize) {
-        self.weight = if k.is_multiple_of(Self::EVERY) {
-            Self::EVERY as Real
-        } else {
-            0.0
-        };
+    /// Count a force evaluation: whether the far pairs are summed at it.
+    fn due(&mut self) -> bool {
+        let k = self.evaluations;
+        self.evaluations += 1;
+        k.is_multiple_of(Self::EVERY)
     }
 }
 

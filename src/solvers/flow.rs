@@ -280,8 +280,6 @@ pub struct FlowSolver<const D: usize> {
     pub time: Real,
     pub steps: usize,
     pub neighbor_builds: usize,
-    /// Force evaluations so far (one per step and one at the start).
-    force_evaluations: usize,
     pub timings: StepTimings,
 }
 
@@ -373,7 +371,6 @@ impl<const D: usize> FlowSolver<D> {
             time: 0.0,
             steps: 0,
             neighbor_builds: 0,
-            force_evaluations: 0,
             timings: StepTimings::default(),
             params,
         };
@@ -529,10 +526,6 @@ impl<const D: usize> FlowSolver<D> {
             pressure_over_n2: p_n2,
             inverse_number_density: inv_n,
         };
-        if let Some(far) = &mut self.far_pairs {
-            far.at_evaluation(self.force_evaluations);
-        }
-        self.force_evaluations += 1;
         let sweep = MomentumSweep {
             neighbors: &self.pairs,
             kernels: &self.pair_kernels,
@@ -1085,19 +1078,12 @@ mod tests {
             let dt = s.stable_dt();
             s.step(dt).unwrap();
             for i in 0..nf {
-                let listed = s.pairs.list.of(i);
                 for j in naive_neighbors(&s.positions, i, &s.domain, support) {
                     let j = j as usize;
                     // Fluid pairs are listed under the lower index, walls under the fluid.
                     let (a, b) = if j < nf { (i.min(j), i.max(j)) } else { (i, j) };
-                    if a == i {
-                        assert!(listed.contains(&(b as u32)), "pair {a}-{b} missing");
-                    } else {
-                        assert!(
-                            s.pairs.list.of(a).contains(&(b as u32)),
-                            "pair {a}-{b} missing"
-                        );
-                    }
+                    let listed = s.pairs.list.of(a).contains(&(b as u32));
+                    assert!(listed, "pair {a}-{b} missing");
                 }
             }
         }
