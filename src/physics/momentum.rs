@@ -230,18 +230,18 @@ impl<'a, 'f, const D: usize, M: Materials> PairTerm<'a, 'f, D, M> {
                     return &[];
                 }
                 let weight = FarPairs::<D>::EVERY as Real;
-                let cutoff2 = self.materials.pair_cutoff().powi(2);
                 far.sums.resize(far.list.n_fluid(), Vector::<D>::zeros());
                 let (pos, materials) = (self.f.positions, self.materials);
                 // Unlike fluids do not attract (`Strengths`): skip them before the distance.
+                // No branch on the cutoff (the shape is 0 beyond it): a fifth of the listed
+                // pairs lie beyond it, in no predictable order.
                 let far_term = |i: usize, j: usize| {
                     let s = weight * materials.pair_strength(i, j);
                     if s == 0.0 {
                         return None;
                     }
                     let d = domain.min_image(pos[i] - pos[j]);
-                    let r2 = d.norm_squared();
-                    (r2 < cutoff2).then(|| s * materials.pair_shape(r2) * d)
+                    Some(s * materials.pair_shape(d.norm_squared()) * d)
                 };
                 far.list.sum(&mut far.scratch, &mut far.sums, far_term);
                 &far.sums

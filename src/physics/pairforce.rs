@@ -89,9 +89,11 @@ impl FactorTable {
     pub fn new(profile: &PairProfile) -> Self {
         let r2max = profile.cutoff * profile.cutoff;
         let step = r2max / Self::INTERVALS as Real;
-        // The last entry is the value just inside the cutoff (the force is cut, not shifted).
+        // The last entry is the value just inside the cutoff (the force is cut, not shifted);
+        // two zeros follow it, the interval that every `r2` at or beyond the cutoff reads.
         let values = (0..=Self::INTERVALS)
             .map(|k| profile.factor((k as Real * step).min(r2max * (1.0 - 1e-12))))
+            .chain([0.0, 0.0])
             .collect();
         Self {
             r2max,
@@ -100,24 +102,32 @@ impl FactorTable {
         }
     }
 
+    /// The interval of `r2` and the position in it; at or beyond the cutoff, the zero
+    /// interval. No branch: a fifth of the far pairs listed lie beyond the cutoff, in no
+    /// predictable order (`physics::momentum::FarPairs`).
+    #[inline(always)]
+    fn interval(&self, r2: Real) -> (usize, Real) {
+        let x = r2 * self.per_r2;
+        let k = if r2 < self.r2max {
+            x as usize
+        } else {
+            Self::INTERVALS + 1
+        };
+        // `min` keeps `t` finite (and the factor 0) for an infinite or NaN `r2`.
+        (k, (x - k as Real).min(1.0))
+    }
+
     #[inline(always)]
     pub fn factor(&self, r2: Real) -> Real {
-        if r2 >= self.r2max {
-            return 0.0;
-        }
-        let x = r2 * self.per_r2;
-        let k = x as usize;
-        let t = x - k as Real;
-        self.values[k] + t * (self.values[k + 1] - self.values[k])
+        let (k, t) = self.interval(r2);
+        let (a, b) = (self.values[k], self.values[k + 1]);
+        a + t * (b - a)
     }
 
     /// Derivative of [`FactorTable::factor`] with respect to `r2` (of the interpolant).
     #[inline(always)]
     pub fn slope(&self, r2: Real) -> Real {
-        if r2 >= self.r2max {
-            return 0.0;
-        }
-        let k = (r2 * self.per_r2) as usize;
+        let (k, _) = self.interval(r2);
         (self.values[k + 1] - self.values[k]) * self.per_r2
     }
 
@@ -285,7 +295,12 @@ mod tests {
             worst = worst.max((t.factor(r2) - p.factor(r2)).abs());
         }
         assert!(worst < 1e-5 * peak, "{worst}");
-        assert_eq!(t.factor(25.0), 0.0);
+        // At and beyond the cutoff the table reads its zero interval (no branch).
+        for r2 in [25.0, 25.0 + 1e-12, 30.0, 1e6, Real::INFINITY] {
+            assert_eq!((t.factor(r2), t.slope(r2)), (0.0, 0.0), "r2 {r2}");
+        }
+        let inside = 25.0 * (1.0 - 1e-15);
+        assert!((t.factor(inside) - p.factor(inside)).abs() < 1e-5 * peak);
     }
 
     #[test]
