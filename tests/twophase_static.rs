@@ -187,7 +187,9 @@ fn sessile_angle(theta: Real, start: Real) -> Real {
 /// (worst 11.5 deg). The windows are centred within 2.5 deg of the targets up to 130 deg, and
 /// the meniscus of a 30-spacing slit, which moves from flat, gives the set angle from its
 /// capillary pressure (`cos theta = dp b / (2 sigma)`: 30.1 deg for 30): the calibration holds
-/// where the line moves, the pinning is what fails.
+/// where the line moves, the pinning is what fails. Free-slip walls, sigma from 0.33 to 10, a
+/// 7-spacing pair cutoff, a weaker wall, summation density, a thermostat at kT = 0.05 and
+/// attracting fluids all leave the 30 deg drop within 1 deg of where it starts (README).
 #[test]
 #[ignore = "misses the 5 deg tolerance: contact-angle hysteresis; see the doc comment"]
 fn sessile_contact_angles_2d() {
