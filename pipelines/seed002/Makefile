@@ -5,6 +5,7 @@
 # the README's table is from STEPS=100000 (broken through, not yet at steady saturation).
 #   make -j3 -C pipelines/seed002      # the three runs in parallel (one thread each), then the table
 #   make -C pipelines/seed002 table    # reprint the table
+#   make -C pipelines/seed002 cost     # two-phase step cost against single phase (interleaved)
 ROOT  := $(abspath $(CURDIR)/../..)
 PK    := $(ROOT)/target/release/porekit
 OUT   := $(CURDIR)/out
@@ -16,7 +17,12 @@ G     ?= 0.5887
 FLUIDS := --sigma 5.5 --wetting-density 1 --wetting-viscosity 1 --nonwetting-density 0.5 --nonwetting-viscosity 0.5
 RUN   = $(PK) --threads 1 relperm $(OUT)/pack.h5 $(FLUIDS) --permeability $(K) --max-steps $(STEPS)
 
-.PHONY: all table clean
+# The cost comparison: threads, steps per run, interleaved repetitions.
+COST_THREADS ?= 2
+COST_STEPS   ?= 1000
+COST_REPS    ?= 7
+
+.PHONY: all table cost clean
 all: $(OUT)/drain/relperm.json $(OUT)/imb/relperm.json $(OUT)/drain2g/relperm.json
 	@$(MAKE) --no-print-directory table
 
@@ -36,6 +42,9 @@ $(OUT)/drain2g/relperm.json: $(OUT)/pack.h5
 
 table:
 	@python3 $(CURDIR)/table.py $(OUT)
+
+cost: $(OUT)/pack.h5
+	python3 $(CURDIR)/cost.py $(PK) $< $(OUT) $(COST_THREADS) $(COST_STEPS) $(COST_REPS) $(K) $(G) $(FLUIDS)
 
 clean:
 	rm -rf $(OUT)
