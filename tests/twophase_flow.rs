@@ -134,7 +134,8 @@ impl porekit::geometry::LevelSet<2> for PiercedBlock {
 /// Misses the 15 % tolerance: X grows linearly in time, but at 33 % of the slope for 30 deg
 /// (apparent angle 73.4 deg, measured 2026-12-15; 31 % and 74.5 deg with walls only 2.6
 /// spacings thick). The contact lines pin (`twophase_static::sessile_contact_angles_2d`), and
-/// the moving contact line adds dissipation the formula does not have.
+/// the moving contact line adds dissipation the formula does not have. It falls as the kernel
+/// widens: 52 / 57 / 61 % of the slope with `h` = 1.8 / 2.2 / 2.5 spacings (README).
 #[test]
 #[ignore = "misses the 15 % tolerance; see the doc comment"]
 fn capillary_imbibition_lucas_washburn() {
