@@ -261,8 +261,9 @@ fn high_density_ratio_droplet_is_stable() {
 }
 
 /// In a periodic box without walls every pair term is antisymmetric, the far pair forces'
-/// impulses (`physics::momentum::FarPairs`, summed every third step with weight 3) included:
-/// a relaxing droplet's total momentum stays at round-off while its particles move.
+/// impulses (`physics::momentum::FarPairs`, summed every `EVERY`-th evaluation with weight
+/// `EVERY`) included: a relaxing droplet's total momentum stays at round-off while its
+/// particles move.
 #[test]
 fn two_phase_momentum_is_conserved() {
     let length = 32.0;

@@ -26,18 +26,16 @@ struct Fit<const D: usize> {
 
 impl<const D: usize> Fit<D> {
     /// `G` and `J` at `x` from the walls binned in `walls`.
+    /// (`walls` is binned at the cutoff, so it reports only the walls within it.)
     fn at(walls: &CellList<D>, table: &FactorTable, x: &Vector<D>) -> Self {
-        let cutoff2 = table.cutoff2();
         let mut force = Vector::<D>::zeros();
         let mut jacobian = SMatrix::<Real, D, D>::zeros();
         walls.for_each_near(x, |_, d, r2| {
-            if r2 < cutoff2 {
-                let f = table.factor(r2);
-                force += f * d;
-                jacobian += 2.0 * table.slope(r2) * d * d.transpose();
-                for a in 0..D {
-                    jacobian[(a, a)] += f;
-                }
+            let f = table.factor(r2);
+            force += f * d;
+            jacobian += 2.0 * table.slope(r2) * d * d.transpose();
+            for a in 0..D {
+                jacobian[(a, a)] += f;
             }
         });
         Self {
@@ -45,6 +43,12 @@ impl<const D: usize> Fit<D> {
             force,
             jacobian,
         }
+    }
+
+    /// `G` at displacement `d` from the fit's origin.
+    #[inline(always)]
+    fn field(&self, d: Vector<D>) -> Vector<D> {
+        self.force + self.jacobian * d
     }
 }
 
@@ -115,7 +119,7 @@ impl<const D: usize> Adhesion<D> {
                     *fit = Fit::at(walls, table, x);
                     d = Vector::<D>::zeros();
                 }
-                *a += scale(i) * (fit.force + fit.jacobian * d);
+                *a += scale(i) * fit.field(d);
                 usize::from(refit)
             })
             .sum();
@@ -126,7 +130,7 @@ impl<const D: usize> Adhesion<D> {
     #[cfg(test)]
     fn at(&self, i: usize, x: &Vector<D>, domain: &Domain<D>) -> Vector<D> {
         let fit = &self.fits[i];
-        fit.force + fit.jacobian * domain.min_image(x - fit.origin)
+        fit.field(domain.min_image(x - fit.origin))
     }
 }
 
