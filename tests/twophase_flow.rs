@@ -131,18 +131,29 @@ impl porekit::geometry::LevelSet<2> for PiercedBlock {
 /// Poiseuille flow behind the meniscus gives `d/dt [mu L^2/2 + mu2 (l_c L - L^2/2)] =
 /// sigma b cos(theta) / 6` (VALIDATION T4 with the second fluid): linear in time.
 ///
-/// Misses the 15 % tolerance: X grows linearly in time, but at 33 % of the slope for 30 deg
-/// (apparent angle 73.4 deg, measured 2026-12-15; 31 % and 74.5 deg with walls only 2.6
-/// spacings thick). The contact lines pin (`twophase_static::sessile_contact_angles_2d`), and
-/// the moving contact line adds dissipation the formula does not have. It falls as the kernel
-/// widens: 52 / 57 / 61 % of the slope with `h` = 1.8 / 2.2 / 2.5 spacings (README).
+/// The slit is long (30 apertures) so that the meniscus' capillary number
+/// `Ca = mu dL/dt / sigma = mu b cos(theta) / (6 [mu L + mu2 (l_c - L)])` stays below 0.01.
+/// The dynamic contact angle of hydrodynamic theory (Cox-Voinov,
+/// `theta_d^3 = theta^3 + 9 Ca ln(x/l)`, `ln(x/l)` 3 to 5) is then 34-37 deg, a slope 5-8 %
+/// below the formula's, inside the tolerance (VALIDATION names the dynamic angle as the main
+/// deviation).
+///
+/// Misses the 15 % tolerance: X grows linearly in time, but at 30 % of the slope (apparent
+/// angle 75.1 deg at Ca 0.0027, measured 2026-12-15, 26 s). It is no dynamic-angle effect:
+/// the earlier version of this test (aperture 12, slit 80, `mu` 2) ran at Ca 0.03-0.07 and
+/// gave 73.4 deg, the same angle at ten times the capillary number. The meniscus stays flat
+/// and the liquid in the slit moves as a plug of a particle lattice: a static resistance, the
+/// contact-line pinning of `twophase_static::sessile_contact_angles_2d`. Smoother or wider
+/// kernels, same slit: Wendland C2 with `h` = 2.0 / 2.5 spacings 75 / 80 % of the slope
+/// (apparent 49.6 / 46.0 deg), the quintic spline with `h` = 1.0 / 1.3 spacings 69 / 78 %
+/// (53.1 / 47.8 deg).
 #[test]
 #[ignore = "misses the 15 % tolerance; see the doc comment"]
 fn capillary_imbibition_lucas_washburn() {
     use porekit::math::{Domain, Vector};
     use porekit::mesh::{build_scene, MeshParams, RelaxParams};
-    let (length, height, b) = (160.0, 40.0, 12.0);
-    let (x0, x1, yc) = (40.0, 120.0, 20.0);
+    let (length, height, b) = (320.0, 40.0, 8.0);
+    let (x0, x1, yc) = (40.0, 280.0, 20.0);
     let domain = Domain::new(
         Vector::<2>::zeros(),
         Vector::<2>::new(length, height),
@@ -166,7 +177,7 @@ fn capillary_imbibition_lucas_washburn() {
     let scene = build_scene(&block, &params, 1.0, None, 0, "pierced block".into())
         .unwrap()
         .0;
-    let (sigma, theta, mu, mu2) = (1.0, 30.0, 2.0, 0.1);
+    let (sigma, theta, mu, mu2) = (1.0, 30.0, 0.2, 0.1);
     let n = scene.particles.n_fluid;
     let phase: Vec<u8> = scene.particles.positions[..n]
         .iter()
@@ -204,16 +215,18 @@ fn capillary_imbibition_lucas_washburn() {
             .count();
         count as Real / b
     };
-    let mut pts = Vec::new();
-    let t_end = 800.0;
+    let (mut pts, mut lengths) = (Vec::new(), Vec::new());
+    let t_end = 1000.0;
     for k in 1..=40 {
         s.advance_to(t_end * k as Real / 40.0).unwrap();
         s.check().unwrap();
         let l = inside(&s);
         let x = mu * l * l / 2.0 + mu2 * (l_c * l - l * l / 2.0);
         pts.push((s.time, x));
+        lengths.push(l);
     }
-    // Least-squares slope over the second half (after the inertial start, t >> rho b^2 / mu).
+    // Least-squares slope over the second half (t >= 500, long after the flow in the slit
+    // develops: b^2 / (pi^2 mu / rho) = 32).
     let tail = &pts[pts.len() / 2..];
     let nt = tail.len() as Real;
     let (mt, mx) = (
@@ -227,8 +240,11 @@ fn capillary_imbibition_lucas_washburn() {
         .clamp(-1.0, 1.0)
         .acos()
         .to_degrees();
+    // The capillary number at the tail's mean length, from the measured slope.
+    let l_mean = lengths[lengths.len() / 2..].iter().sum::<Real>() / nt;
+    let ca = mu * slope / (mu * l_mean + mu2 * (l_c - l_mean)) / sigma;
     eprintln!(
-        "slope {slope:.4} want {want:.4} ({:+.1} %), apparent angle {apparent:.1} deg, {} steps",
+        "slope {slope:.4} want {want:.4} ({:+.1} %), apparent angle {apparent:.1} deg, Ca {ca:.4}, {} steps",
         100.0 * (slope / want - 1.0),
         s.steps
     );
