@@ -215,34 +215,30 @@ fn capillary_imbibition_lucas_washburn() {
             .count();
         count as Real / b
     };
-    let (mut pts, mut lengths) = (Vec::new(), Vec::new());
+    // Samples of (t, L, X).
+    let mut pts = Vec::new();
     let t_end = 1000.0;
     for k in 1..=40 {
         s.advance_to(t_end * k as Real / 40.0).unwrap();
         s.check().unwrap();
         let l = inside(&s);
-        let x = mu * l * l / 2.0 + mu2 * (l_c * l - l * l / 2.0);
-        pts.push((s.time, x));
-        lengths.push(l);
+        pts.push((s.time, l, mu * l * l / 2.0 + mu2 * (l_c * l - l * l / 2.0)));
     }
     // Least-squares slope over the second half (t >= 500, long after the flow in the slit
     // develops: b^2 / (pi^2 mu / rho) = 32).
     let tail = &pts[pts.len() / 2..];
-    let nt = tail.len() as Real;
-    let (mt, mx) = (
-        tail.iter().map(|p| p.0).sum::<Real>() / nt,
-        tail.iter().map(|p| p.1).sum::<Real>() / nt,
-    );
-    let slope = tail.iter().map(|p| (p.0 - mt) * (p.1 - mx)).sum::<Real>()
+    let mean =
+        |f: fn(&(Real, Real, Real)) -> Real| tail.iter().map(f).sum::<Real>() / tail.len() as Real;
+    let (mt, ml, mx) = (mean(|p| p.0), mean(|p| p.1), mean(|p| p.2));
+    let slope = tail.iter().map(|p| (p.0 - mt) * (p.2 - mx)).sum::<Real>()
         / tail.iter().map(|p| (p.0 - mt).powi(2)).sum::<Real>();
     let want = sigma * b * theta.to_radians().cos() / 6.0;
     let apparent = (6.0 * slope / (sigma * b))
         .clamp(-1.0, 1.0)
         .acos()
         .to_degrees();
-    // The capillary number at the tail's mean length, from the measured slope.
-    let l_mean = lengths[lengths.len() / 2..].iter().sum::<Real>() / nt;
-    let ca = mu * slope / (mu * l_mean + mu2 * (l_c - l_mean)) / sigma;
+    // The capillary number at the tail's mean length: dL/dt = (dX/dt) / (dX/dL).
+    let ca = mu * slope / (mu * ml + mu2 * (l_c - ml)) / sigma;
     eprintln!(
         "slope {slope:.4} want {want:.4} ({:+.1} %), apparent angle {apparent:.1} deg, Ca {ca:.4}, {} steps",
         100.0 * (slope / want - 1.0),

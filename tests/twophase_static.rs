@@ -190,7 +190,8 @@ fn sessile_angle(theta: Real, start: Real) -> Real {
 /// where the line moves, the pinning is what fails. Free-slip walls, sigma from 0.33 to 10, a
 /// 7-spacing pair cutoff, a weaker wall, summation density, a thermostat at kT = 0.05 and
 /// attracting fluids: none moves the 30 deg drop's window (started at 20 and 40 deg) more than
-/// a degree towards 30 (README).
+/// a degree towards 30; nor do a lower sound speed, a softer repulsive core or the quintic
+/// kernel (README).
 #[test]
 #[ignore = "misses the 5 deg tolerance: contact-angle hysteresis; see the doc comment"]
 fn sessile_contact_angles_2d() {

@@ -9,10 +9,10 @@ import json, os, statistics, subprocess, sys
 pk, pack, out, threads, steps, reps, k, g = sys.argv[1:9]
 fluids = sys.argv[9:]
 two, one, parts2, parts1 = [], [], [], []
+quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
 for r in range(int(reps)):
     rp = os.path.join(out, f"cost-relperm-{r}")
     fl = os.path.join(out, f"cost-flow-{r}")
-    quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
     subprocess.run([pk, "--threads", threads, "relperm", pack, *fluids, "--permeability", k,
                     "--acceleration", g, "--process", "drainage", "--max-steps", steps,
                     "-o", rp], **quiet)
