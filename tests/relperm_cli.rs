@@ -91,6 +91,14 @@ fn drainage_writes_results_plots_and_series() {
     }
     assert_eq!(j["process"], "drainage");
     assert_eq!(j["contact_angle_deg"], 130.0);
+    // Meshed with the default 1.3-spacing kernel, too narrow for moving contact lines.
+    let warnings = j["warnings"].as_array().unwrap();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("--smoothing-ratio 1.6")),
+        "{warnings:?}"
+    );
     assert_eq!(
         j["converged"], false,
         "300 steps cannot reach steady saturation"

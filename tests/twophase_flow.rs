@@ -14,7 +14,7 @@ use porekit::solvers::relperm::{
 /// ratio `m`; equal densities and drive. Returns (kr_w, kr_nw).
 fn stratified(sw: Real, m: Real) -> (Real, Real) {
     let b = 40.0;
-    let scene = common::two_phase_slit_2d(b, 1.0, 12.0);
+    let scene = common::two_phase_slit_2d(b, 1.0, 12.0, KernelKind::WendlandC2, 1.3);
     let g = 1e-3;
     // Single-phase permeability of the same scene at the same drive.
     let single = RunSpec {
@@ -138,17 +138,12 @@ impl porekit::geometry::LevelSet<2> for PiercedBlock {
 /// below the formula's, inside the tolerance (VALIDATION names the dynamic angle as the main
 /// deviation).
 ///
-/// Misses the 15 % tolerance: X grows linearly in time, but at 30 % of the slope (apparent
-/// angle 75.1 deg at Ca 0.0027, measured 2026-12-15, 26 s). It is no dynamic-angle effect:
-/// the earlier version of this test (aperture 12, slit 80, `mu` 2) ran at Ca 0.03-0.07 and
-/// gave 73.4 deg, the same angle at ten times the capillary number. The meniscus stays flat
-/// and the liquid in the slit moves as a plug of a particle lattice: a static resistance, the
-/// contact-line pinning of `twophase_static::sessile_contact_angles_2d`. Smoother or wider
-/// kernels, same slit: Wendland C2 with `h` = 2.0 / 2.5 spacings 75 / 80 % of the slope
-/// (apparent 49.6 / 46.0 deg), the quintic spline with `h` = 1.0 / 1.3 spacings 69 / 78 %
-/// (53.1 / 47.8 deg).
+/// The scene is meshed with Wendland C2 at 1.6 spacings, the kernel two-phase scenes need
+/// (README, *Two-phase*). Measured 2026-12-15: 10.5 % below the formula's slope (apparent angle
+/// 39.2 deg, Ca 0.0077). Before the pair force was tapered (`physics::pairforce`) the liquid
+/// crossed the slit as a plug of lattice rows, at 30 % of the slope with the 1.3-spacing
+/// kernel; tapered, 64 % with that kernel, 91 % at 1.8 and 95 % at 2.0 spacings.
 #[test]
-#[ignore = "misses the 15 % tolerance; see the doc comment"]
 fn capillary_imbibition_lucas_washburn() {
     use porekit::math::{Domain, Vector};
     use porekit::mesh::{build_scene, MeshParams, RelaxParams};
@@ -162,7 +157,7 @@ fn capillary_imbibition_lucas_washburn() {
     let params = MeshParams {
         domain,
         spacing: 1.0,
-        kernel: porekit::kernel::Kernel::new(KernelKind::WendlandC2, 1.3, 2),
+        kernel: porekit::kernel::Kernel::new(KernelKind::WendlandC2, 1.6, 2),
         flow_axis: 0,
         relax: RelaxParams::default(),
         solid_reach: porekit::solvers::flow::DEFAULT_PAIR_CUTOFF,

@@ -12,7 +12,7 @@ OUT   := $(CURDIR)/out
 STEPS ?= 50000
 # Single-phase permeability of the section (between the buffers), measured by porekit relperm
 # on this scene (reduced units); passed so the three runs do not each measure it again.
-K     ?= 0.21674
+K     ?= 0.27074
 G     ?= 0.5887
 FLUIDS := --sigma 5.5 --wetting-density 1 --wetting-viscosity 1 --nonwetting-density 0.5 --nonwetting-viscosity 0.5
 RUN   = $(PK) --threads 1 relperm $(OUT)/pack.h5 $(FLUIDS) --permeability $(K) --max-steps $(STEPS)
@@ -31,7 +31,7 @@ $(PK):
 
 $(OUT)/pack.h5: $(ROOT)/samples/seed002_relperm.toml | $(PK)
 	mkdir -p $(OUT)
-	$(PK) mesh --packing $< --buffer 6 -o $@
+	$(PK) mesh --packing $< --buffer 6 --smoothing-ratio 1.6 -o $@
 
 $(OUT)/drain/relperm.json: $(OUT)/pack.h5
 	$(RUN) -o $(OUT)/drain --process drainage --acceleration $(G)

@@ -164,16 +164,14 @@ mod tests {
             }
         }
         let fit = Adhesion::new(&walls, &fluid, &domain, &table, profile.e0).unwrap();
-        // The walls within the cutoff at the fit, with the profile continued past the cutoff:
-        // a wall crossing it is left out until the next fit (the cut force there is 0.3 % of
-        // the profile's peak).
-        let uncut = profile.cut_at(50.0);
+        // The walls within the cutoff at the fit: a wall crossing it is left out until the
+        // next fit, where the tapered force is all but zero.
         let exact = |x0: &Vector<2>, x: &Vector<2>| {
             let mut g = Vector::<2>::zeros();
             for w in &walls {
                 if domain.min_image(x0 - w).norm_squared() < table.cutoff2() {
                     let d = domain.min_image(x - w);
-                    g += uncut.factor(d.norm_squared()) * d;
+                    g += profile.factor(d.norm_squared()) * d;
                 }
             }
             g

@@ -3,8 +3,17 @@
 //!
 //! `F_ij = s_ab [A psi(r, e0) - psi(r, e)] (x_i - x_j)`, `psi(r, e) = exp(-r^2 / (2 e^2))`,
 //!
-//! with `e = r_c / 3.5`, `e0 = e / 2`, `A = (e/e0)^(d+1)` (so the force integrates to zero):
-//! repulsive at short range, attractive at long range, cut at `r_c`.
+//! with `e = r_c / 3.5`, `e0 = e / 2`, `A = (e/e0)^(d+1)` (so the uncut force integrates to
+//! zero): repulsive at short range, attractive at long range, and tapered smoothly to zero over
+//! the outer [`TAPER_FRACTION`] of the cutoff `r_c` ([`PairProfile::factor`]).
+//!
+//! Why the taper: cut sharply at `r_c` (where it is still 0.5 % of its peak), the force makes
+//! the fluid a solid at low stress. Pairs cross the cutoff in steps as lattice rows slide past
+//! each other, so sliding a half-lattice by a tenth of a spacing costs a static shear stress of
+//! 4e-3 sigma per spacing (`tests/twophase_static.rs`, `cohesive_lattice_rows_slide_freely`),
+//! and a cohesive fluid under a smaller stress did not flow at all. That yield stress held a
+//! Lucas-Washburn meniscus to 30 % of its slope. Tapered, the sliding stress is set by the
+//! kernel's lattice sums instead (README, *Two-phase*).
 //!
 //! Calibration: the interfacial tension is `sigma = lambda s n^2`. The paper's `lambda` is
 //! unverified (VALIDATION T2), so `lambda` is measured here as data, independently of the
@@ -14,11 +23,18 @@
 
 use crate::math::Real;
 
+/// Fraction of the cutoff over which the force is tapered to zero: 2 of 5 spacings at the
+/// default cutoff. Over 1 or 1.5 spacings the row-sliding stress stays 30 or 10 times that of a
+/// 2-spacing taper (measured with a kernel of 2 spacings).
+pub const TAPER_FRACTION: Real = 0.4;
+
 /// The force profile for one cutoff.
 #[derive(Clone, Copy, Debug)]
 pub struct PairProfile {
     /// Interaction cutoff r_c (m).
     pub cutoff: Real,
+    /// Where the taper to zero at the cutoff begins (m).
+    pub taper_start: Real,
     /// Long-range width e = r_c / 3.5 (m).
     pub e: Real,
     /// Short-range width e0 = e / 2 (m).
@@ -31,10 +47,19 @@ pub struct PairProfile {
 
 impl PairProfile {
     pub fn new(cutoff: Real, dim: usize) -> Self {
+        Self {
+            taper_start: (1.0 - TAPER_FRACTION) * cutoff,
+            ..Self::cut_sharply(cutoff, dim)
+        }
+    }
+
+    /// The profile of public code: cut sharply at `cutoff`, no taper (VALIDATION T2's tables).
+    pub fn cut_sharply(cutoff: Real, dim: usize) -> Self {
         let e = cutoff / 3.5;
         let e0 = 0.5 * e;
         Self {
             cutoff,
+            taper_start: cutoff,
             e,
             e0,
             amplitude: 2.0_f64.powi(dim as i32 + 1),
@@ -43,33 +68,65 @@ impl PairProfile {
         }
     }
 
-    /// The same force cut at `cutoff` instead (tests comparing against the uncut force).
+    /// The same force continued to `cutoff`, untapered (tests against the closed forms).
     #[cfg(test)]
-    pub(crate) fn cut_at(&self, cutoff: Real) -> Self {
-        Self { cutoff, ..*self }
+    pub(crate) fn untapered_to(&self, cutoff: Real) -> Self {
+        Self {
+            cutoff,
+            taper_start: cutoff,
+            ..*self
+        }
     }
 
-    /// `A psi(r, e0) - psi(r, e)` for `r^2 < r_c^2`, else 0: the force per unit strength and
-    /// unit separation vector (positive: repulsive).
-    #[inline(always)]
+    /// `T(r) [A psi(r, e0) - psi(r, e)]` for `r^2 < r_c^2`, else 0: the force per unit strength
+    /// and unit separation vector (positive: repulsive). The taper `T` falls from 1 at
+    /// `taper_start` to 0 at the cutoff as `1 - (10 x^3 - 15 x^4 + 6 x^5)`, so the force and
+    /// its first two derivatives are continuous there. Evaluated through [`FactorTable`] in the
+    /// pair loop, so its square root costs nothing per pair.
     pub fn factor(&self, r2: Real) -> Real {
         if r2 >= self.cutoff * self.cutoff {
             return 0.0;
         }
+        self.untapered(r2) * self.taper(r2.sqrt())
+    }
+
+    fn untapered(&self, r2: Real) -> Real {
         self.amplitude * (-r2 * self.inv_2e02).exp() - (-r2 * self.inv_2e2).exp()
     }
 
-    /// Pair potential per unit strength, shifted to zero at the cutoff (`F = -dphi/dr`).
+    fn taper(&self, r: Real) -> Real {
+        if r <= self.taper_start {
+            return 1.0;
+        }
+        let x = ((r - self.taper_start) / (self.cutoff - self.taper_start)).min(1.0);
+        1.0 - x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+    }
+
+    /// Pair potential per unit strength, zero at the cutoff (`F = -dphi/dr`): in closed form
+    /// inside the taper, by Simpson's rule across it.
     pub fn potential(&self, r: Real) -> Real {
-        let phi = |r: Real| {
+        if r >= self.cutoff {
+            return 0.0;
+        }
+        let closed = |r: Real| {
             self.amplitude * self.e0 * self.e0 * (-r * r * self.inv_2e02).exp()
                 - self.e * self.e * (-r * r * self.inv_2e2).exp()
         };
-        if r >= self.cutoff {
-            0.0
+        let a = r.max(self.taper_start);
+        let inner = if r < self.taper_start {
+            closed(r) - closed(self.taper_start)
         } else {
-            phi(r) - phi(self.cutoff)
+            0.0
+        };
+        // phi(a) = integral_a^rc factor(s) s ds; the integrand is smooth (the taper is C2).
+        let intervals = 512;
+        let step = (self.cutoff - a) / intervals as Real;
+        let f = |s: Real| self.factor(s * s) * s;
+        let mut sum = f(a) + f(self.cutoff * (1.0 - 1e-15));
+        for k in 1..intervals {
+            sum += if k % 2 == 1 { 4.0 } else { 2.0 } * f(a + k as Real * step);
         }
+        inner + sum * step / 3.0
     }
 }
 
@@ -269,9 +326,9 @@ mod tests {
     #[test]
     fn force_integrates_to_zero_and_changes_sign() {
         for dim in [2usize, 3] {
-            let p = PairProfile::new(3.5, dim);
+            let p = PairProfile::cut_sharply(3.5, dim);
             // integral of F(r) r^(D-1) dr with F = factor * r, to infinity (cut far out).
-            let wide = PairProfile { cutoff: 50.0, ..p };
+            let wide = p.untapered_to(50.0);
             let (mut sum, dr) = (0.0, 1e-4);
             let mut r = 0.5 * dr;
             while r < 20.0 {
@@ -304,6 +361,22 @@ mod tests {
     }
 
     #[test]
+    fn taper_leaves_the_inner_force_and_ends_smoothly() {
+        let (p, sharp) = (PairProfile::new(5.0, 2), PairProfile::cut_sharply(5.0, 2));
+        assert_eq!(p.taper_start, 3.0);
+        for r in [0.3, 1.0, 2.0, 2.99] {
+            assert_eq!(p.factor(r * r), sharp.factor(r * r), "r {r}");
+        }
+        // Inside the taper the force falls below the sharp one; it and its slope reach 0.
+        let r = 4.0;
+        assert!(p.factor(r * r).abs() < sharp.factor(r * r).abs());
+        let f = |r: Real| p.factor(r * r) * r;
+        let h = 1e-3;
+        assert!(f(5.0 - h).abs() < 1e-9 && ((f(5.0 - h) - f(5.0 - 2.0 * h)) / h).abs() < 1e-6);
+        assert!(sharp.factor(4.999 * 4.999).abs() > 1e-3);
+    }
+
+    #[test]
     fn potential_is_the_force_antiderivative() {
         let p = PairProfile::new(2.6, 2);
         for r in [0.2, 0.7, 1.3, 2.2] {
@@ -326,7 +399,7 @@ mod tests {
             (3, 0.25, 2.1787),
         ];
         for (dim, dx_over_e, want) in cases {
-            let p = PairProfile::new(3.5, dim); // e = 1
+            let p = PairProfile::cut_sharply(3.5, dim); // e = 1
             let got = lattice_lambda(&p, dx_over_e, dim) / p.e.powi(dim as i32 + 3);
             assert!(
                 (got - want).abs() < 2e-4,
@@ -340,7 +413,7 @@ mod tests {
     #[test]
     fn lattice_virial_converges_to_the_mean_field() {
         for dim in [2usize, 3] {
-            let p = PairProfile::new(3.5, dim);
+            let p = PairProfile::cut_sharply(3.5, dim);
             let n: Real = 1.0;
             // P = (n^2 / (2 D)) integral r f(r) d^D r, f = factor * r, shell area S_D r^(D-1).
             let shell = if dim == 2 {
@@ -358,7 +431,7 @@ mod tests {
                 }
                 n * n * sum / (2.0 * dim as Real)
             };
-            let wide = PairProfile { cutoff: 50.0, ..p };
+            let wide = p.untapered_to(50.0);
             let closed = bulk_virial_pressure(&p, 1.0, n, dim);
             let uncut = integral(&wide, 20.0);
             assert!(

@@ -93,6 +93,10 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
             s.process.name()
         );
     }
+    let kernel_warning = narrow_kernel_warning(&scene);
+    if let Some(w) = &kernel_warning {
+        warn!("{w}");
+    }
     std::fs::create_dir_all(&s.output)
         .with_context(|| format!("cannot create output directory {}", s.output.display()))?;
     let start = Instant::now();
@@ -111,6 +115,9 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
         _ => displacement(s, &scene, &section, k)?,
     };
     let mut result = result;
+    if let (Some(w), Some(list)) = (kernel_warning, result["warnings"].as_array_mut()) {
+        list.push(json!(w));
+    }
     let wall = start.elapsed().as_secs_f64();
     result["wall_seconds"] = json!(wall);
     if let Some(steps) = result["steps"].as_u64() {
@@ -121,6 +128,21 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
     write_bytes_atomic(&path, serde_json::to_string_pretty(&result)?.as_bytes())?;
     info!("wrote {}", path.display());
     Ok(())
+}
+
+/// Kernel support (spacings) below which contact lines pin: the Lucas-Washburn and sessile
+/// tests pass with Wendland C2 at 1.6 spacings (support 3.2); a 30 deg cap spreading from
+/// 90 deg stalls at 46 deg with the quintic spline at 1.0 (support 3.0; README, *Two-phase*).
+const CONTACT_LINE_SUPPORT: Real = 3.2;
+
+/// A warning when the scene's kernel is too narrow for moving contact lines.
+fn narrow_kernel_warning<const D: usize>(scene: &Scene<D>) -> Option<String> {
+    let support = scene.kernel.support_factor() * scene.smoothing_length / scene.spacing;
+    (support < CONTACT_LINE_SUPPORT - 1e-9).then(|| {
+        format!(
+            "the scene's kernel reaches {support:.2} spacings; contact lines pin below {CONTACT_LINE_SUPPORT} (mesh two-phase scenes with --smoothing-ratio 1.6)"
+        )
+    })
 }
 
 /// Single-phase permeability of the section at Stokes conditions (m^2).

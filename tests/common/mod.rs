@@ -40,7 +40,13 @@ pub fn slit_scene_2d(b: Real, dx: Real, length: Real, kernel: KernelKind, ratio:
 
 /// 2D slit as [`slit_scene_2d`] (Wendland C2, h = 1.3 dx) with solid kept through the
 /// pair-force reach, as `porekit mesh` keeps it for two-phase runs.
-pub fn two_phase_slit_2d(b: Real, dx: Real, length: Real) -> Scene<2> {
+pub fn two_phase_slit_2d(
+    b: Real,
+    dx: Real,
+    length: Real,
+    kernel: KernelKind,
+    ratio: Real,
+) -> Scene<2> {
     let domain = Domain::new(
         Vector::<2>::zeros(),
         Vector::<2>::new(length, b),
@@ -49,7 +55,7 @@ pub fn two_phase_slit_2d(b: Real, dx: Real, length: Real) -> Scene<2> {
     let params = MeshParams {
         domain,
         spacing: dx,
-        kernel: Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 2),
+        kernel: Kernel::new(kernel, ratio * dx, 2),
         flow_axis: 0,
         relax: RelaxParams::default(),
         solid_reach: porekit::solvers::flow::DEFAULT_PAIR_CUTOFF * dx,
@@ -95,13 +101,19 @@ pub fn slit_scene_3d(b: Real, dx: Real, length: Real) -> Scene<3> {
     .0
 }
 
-/// A periodic box of fluid only (no solid), edge `length` along every axis.
-pub fn fluid_box<const D: usize>(length: Real, dx: Real, ratio: Real) -> Scene<D> {
+/// A periodic box of fluid only (no solid), edge `length` along every axis, with `kernel` at
+/// smoothing ratio `ratio`.
+pub fn fluid_box<const D: usize>(
+    length: Real,
+    dx: Real,
+    kernel: KernelKind,
+    ratio: Real,
+) -> Scene<D> {
     let domain = Domain::new(Vector::<D>::zeros(), Vector::<D>::repeat(length), [true; D]);
     let params = MeshParams {
         domain,
         spacing: dx,
-        kernel: Kernel::new(KernelKind::WendlandC2, ratio * dx, D),
+        kernel: Kernel::new(kernel, ratio * dx, D),
         flow_axis: 0,
         relax: RelaxParams::default(),
         solid_reach: 0.0,
