@@ -44,7 +44,7 @@ $(OUT)/spheres64-flow/flow.json: $(OUT)/spheres64.h5
 # sigma 5.5, density and viscosity ratio 2, Ca 0.018); 4000 steps only, so not converged.
 $(OUT)/pack2d-buffered.h5: $(SAMPLES)/seed002_relperm.toml | build
 	mkdir -p $(OUT)
-	$(PK) mesh --packing $< --buffer 6 -o $@
+	$(PK) mesh --packing $< --buffer 6 --smoothing-ratio 1.6 -o $@
 $(OUT)/drain2d/relperm.json: $(OUT)/pack2d-buffered.h5
 	$(PK) relperm $< -o $(OUT)/drain2d --process drainage --sigma 5.5 --wetting-density 1 --wetting-viscosity 1 \
 		--nonwetting-density 0.5 --nonwetting-viscosity 0.5 --capillary-number 0.018 --max-steps 4000 --vtk

@@ -146,8 +146,9 @@ impl FactorTable {
     pub fn new(profile: &PairProfile) -> Self {
         let r2max = profile.cutoff * profile.cutoff;
         let step = r2max / Self::INTERVALS as Real;
-        // The last entry is the value just inside the cutoff (the force is cut, not shifted);
-        // two zeros follow it, the interval that every `r2` at or beyond the cutoff reads.
+        // The last entry is the value just inside the cutoff (zero for the tapered profile,
+        // not for a sharply cut one); two zeros follow it, the interval that every `r2` at or
+        // beyond the cutoff reads.
         let values = (0..=Self::INTERVALS)
             .map(|k| profile.factor((k as Real * step).min(r2max * (1.0 - 1e-12))))
             .chain([0.0, 0.0])
