@@ -336,10 +336,10 @@ fn row_sliding_stress(kernel: KernelKind, ratio: Real, delta: Real) -> Real {
 }
 
 /// The tapered pair force (`physics::pairforce::TAPER_FRACTION`) lets lattice rows slide: cut
-/// sharply, the same lattice held 4.2e-3 sigma per spacing at a tenth of a spacing's shift
-/// (measured), and a cohesive fluid under less stress than that did not flow. What remains
-/// comes from the SPH kernel's lattice sums: 7.8e-4 with Wendland C2 at 1.3 spacings, 5e-5 at
-/// 2.0 (the two-phase validation scenes).
+/// sharply, the same lattice held 3.5e-3 sigma per spacing at a tenth of a spacing's shift
+/// (4.2e-3 at a twentieth; measured), and a cohesive fluid under less stress than that did not
+/// flow. What remains comes from the SPH kernel's lattice sums: 7.7e-4 with Wendland C2 at 1.3
+/// spacings, 5.1e-5 at 2.0 (measured 2026-12-15).
 #[test]
 fn cohesive_lattice_rows_slide_freely() {
     let stress = |kernel, ratio| {

@@ -9,8 +9,8 @@
 //!
 //! Why the taper: cut sharply at `r_c` (where it is still 0.5 % of its peak), the force makes
 //! the fluid a solid at low stress. Pairs cross the cutoff in steps as lattice rows slide past
-//! each other, so sliding a half-lattice by a tenth of a spacing costs a static shear stress of
-//! 4e-3 sigma per spacing (`tests/twophase_static.rs`, `cohesive_lattice_rows_slide_freely`),
+//! each other, so sliding a half-lattice by 0.05-0.1 spacing costs a static shear stress of
+//! 3.5e-3-4.2e-3 sigma per spacing (`tests/twophase_static.rs`, `cohesive_lattice_rows_slide_freely`),
 //! and a cohesive fluid under a smaller stress did not flow at all. That yield stress held a
 //! Lucas-Washburn meniscus to 30 % of its slope. Tapered, the sliding stress is set by the
 //! kernel's lattice sums instead (README, *Two-phase*).
