@@ -133,10 +133,9 @@ impl porekit::geometry::LevelSet<2> for PiercedBlock {
 ///
 /// The slit is long (30 apertures) so that the meniscus' capillary number
 /// `Ca = mu dL/dt / sigma = mu b cos(theta) / (6 [mu L + mu2 (l_c - L)])` stays below 0.01.
-/// The dynamic contact angle of hydrodynamic theory (Cox-Voinov,
-/// `theta_d^3 = theta^3 + 9 Ca ln(x/l)`, `ln(x/l)` 3 to 5) is then 34-37 deg, a slope 5-8 %
-/// below the formula's, inside the tolerance (VALIDATION names the dynamic angle as the main
-/// deviation).
+/// At the measured Ca of 0.0077 the dynamic contact angle of hydrodynamic theory (Cox-Voinov,
+/// `theta_d^3 = theta^3 + 9 Ca ln(x/l)`, `ln(x/l)` 3 to 5) is 40-45 deg, a slope 12-18 % below
+/// the formula's (VALIDATION names the dynamic angle as the main deviation).
 ///
 /// The scene is meshed with Wendland C2 at 1.6 spacings, the kernel two-phase scenes need
 /// (README, *Two-phase*). Measured 2026-12-15: 10.5 % below the formula's slope (apparent angle
@@ -157,7 +156,7 @@ fn capillary_imbibition_lucas_washburn() {
     let params = MeshParams {
         domain,
         spacing: 1.0,
-        kernel: porekit::kernel::Kernel::new(KernelKind::WendlandC2, 1.6, 2),
+        kernel: porekit::kernel::Kernel::new(KernelKind::WendlandC2, common::CONTACT_LINE_RATIO, 2),
         flow_axis: 0,
         relax: RelaxParams::default(),
         solid_reach: porekit::solvers::flow::DEFAULT_PAIR_CUTOFF,

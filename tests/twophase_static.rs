@@ -103,7 +103,7 @@ fn laplace_sigma<const D: usize>(radii: &[Real], margin: Real, t_end: Real, rati
 /// average lies within the pair reach of its interface).
 #[test]
 fn young_laplace_2d() {
-    let sigma = laplace_sigma::<2>(&[10.0, 14.0, 18.0], 20.0, 400.0, 1.6);
+    let sigma = laplace_sigma::<2>(&[10.0, 14.0, 18.0], 20.0, 400.0, common::CONTACT_LINE_RATIO);
     assert!((sigma - 1.0).abs() < 0.05, "sigma measured {sigma}, set 1");
 }
 
@@ -154,7 +154,13 @@ fn fit_circle(pts: &[(Real, Real)]) -> (Real, Real, Real) {
 /// `cos theta = -y_c / R`.
 fn sessile_angle(theta: Real, start: Real) -> Real {
     let (length, height, area) = (200.0, 48.0, 1136.0);
-    let scene = common::two_phase_slit_2d(height, 1.0, length, KernelKind::WendlandC2, 1.6);
+    let scene = common::two_phase_slit_2d(
+        height,
+        1.0,
+        length,
+        KernelKind::WendlandC2,
+        common::CONTACT_LINE_RATIO,
+    );
     let x0 = 0.5 * length;
     let n = scene.particles.n_fluid;
     let t0 = start.to_radians();

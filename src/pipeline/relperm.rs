@@ -137,10 +137,12 @@ const CONTACT_LINE_SUPPORT: Real = 3.2;
 
 /// A warning when the scene's kernel is too narrow for moving contact lines.
 fn narrow_kernel_warning<const D: usize>(scene: &Scene<D>) -> Option<String> {
-    let support = scene.kernel.support_factor() * scene.smoothing_length / scene.spacing;
+    let per_h = scene.kernel.support_factor();
+    let support = per_h * scene.smoothing_length / scene.spacing;
     (support < CONTACT_LINE_SUPPORT - 1e-9).then(|| {
         format!(
-            "the scene's kernel reaches {support:.2} spacings; contact lines pin below {CONTACT_LINE_SUPPORT} (mesh two-phase scenes with --smoothing-ratio 1.6)"
+            "the scene's kernel reaches {support:.2} spacings; contact lines pin below {CONTACT_LINE_SUPPORT} (mesh two-phase scenes with --smoothing-ratio {:.1})",
+            CONTACT_LINE_SUPPORT / per_h
         )
     })
 }

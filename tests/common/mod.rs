@@ -38,8 +38,12 @@ pub fn slit_scene_2d(b: Real, dx: Real, length: Real, kernel: KernelKind, ratio:
     .0
 }
 
-/// 2D slit as [`slit_scene_2d`] (Wendland C2, h = 1.3 dx) with solid kept through the
-/// pair-force reach, as `porekit mesh` keeps it for two-phase runs.
+/// Smoothing ratio (Wendland C2) of the two-phase validation scenes whose contact lines move:
+/// the kernel `porekit relperm` asks two-phase scenes for (README, *Two-phase*).
+pub const CONTACT_LINE_RATIO: Real = 1.6;
+
+/// 2D slit as [`slit_scene_2d`] with solid kept through the pair-force reach, as `porekit
+/// mesh` keeps it for two-phase runs.
 pub fn two_phase_slit_2d(
     b: Real,
     dx: Real,
