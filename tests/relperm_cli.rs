@@ -83,6 +83,7 @@ fn drainage_writes_results_plots_and_series() {
         "residual_saturation",
         "recovery_factor",
         "breakthrough_time",
+        "kr_crossing",
         "converged",
         "wall_seconds",
         "permeability_m2",
@@ -114,6 +115,16 @@ fn drainage_writes_results_plots_and_series() {
         res > 0.0 && res <= 1.0 && (rf - (1.0 - res)).abs() < 1e-9,
         "{res} {rf}"
     );
+    // In drainage the invading phase is the non-wetting one: the crossing's two saturations
+    // are complements (null when 300 steps do not reach it).
+    let cross = &j["kr_crossing"];
+    if !cross.is_null() {
+        let (w, inv) = (
+            cross["saturation_wetting"].as_f64().unwrap(),
+            cross["saturation_invading"].as_f64().unwrap(),
+        );
+        assert!((w + inv - 1.0).abs() < 1e-9, "{cross}");
+    }
     let csv = std::fs::read_to_string(out.join("relperm.csv")).unwrap();
     assert!(csv.starts_with("step,time,saturation_wetting,kr_wetting,kr_nonwetting,recovery"));
     assert!(csv.lines().count() > 2);

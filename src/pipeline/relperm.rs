@@ -13,8 +13,8 @@ use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
 use crate::solvers::flow::{plan_run, FlowSolver, RunSpec};
 use crate::solvers::relperm::{
-    displacement_phases, plan_two_phase, run_displacement, run_steady_state, section_pore_length,
-    wetting_first_phases, Fluid, Section, TwoPhaseSample, TwoPhaseSpec,
+    displacement_phases, kr_crossings, plan_two_phase, run_displacement, run_steady_state,
+    section_pore_length, wetting_first_phases, Fluid, Section, TwoPhaseSample, TwoPhaseSpec,
 };
 use crate::{info, warn};
 use anyhow::{bail, Context};
@@ -311,6 +311,7 @@ fn displacement<const D: usize>(
             .breakthrough_time
             .map_or("none".to_string(), |t| format!("t = {t:.4e} s"))
     );
+    let crossing = kr_crossing_json(&kr_crossings(samples), wet, true);
     let wetting_initial = if wet == 0 {
         1.0 - initial_resident
     } else {
@@ -330,6 +331,7 @@ fn displacement<const D: usize>(
         "final_saturation_wetting": if wet == 0 { last.saturation_0 } else { 1.0 - last.saturation_0 },
         "recovery_factor": recovery,
         "breakthrough_time": outcome.breakthrough_time,
+        "kr_crossing": crossing,
         "converged": outcome.converged,
         "steps": solver.steps,
         "step_seconds": solver.timings,
@@ -424,6 +426,9 @@ fn steady_state<const D: usize>(
             max_density_error: solver.max_density_error().1,
         });
     }
+    let mut by_saturation = points.clone();
+    by_saturation.sort_by(|a, b| a.saturation_0.total_cmp(&b.saturation_0));
+    let crossing = kr_crossing_json(&kr_crossings(&by_saturation), 0, false);
     write_csv(&s.output.join("relperm.csv"), &points, 0, None)?;
     plots(s, &points, 0, None)?;
     for w in &warnings {
@@ -440,12 +445,36 @@ fn steady_state<const D: usize>(
         "residual_saturation": json!(null),
         "recovery_factor": json!(null),
         "breakthrough_time": json!(null),
+        "kr_crossing": crossing,
         "converged": all_converged,
         "permeability_m2": k,
         "permeability_mD": k / MILLIDARCY,
         "points": rows,
         "warnings": warnings,
     }))
+}
+
+/// The kr crossing (`kr_w = kr_nw`) for relperm.json, given the phase-0 saturations of every
+/// crossing and which phase wets: the last crossing, on the wetting phase's saturation and,
+/// for a displacement, on the invading phase's (phase 0; seed 002 draws its curves against
+/// the displacing fluid's saturation), with how many there were (a noisy history crosses
+/// more than once). `null` when the curves do not cross.
+fn kr_crossing_json(crossings: &[Real], wet: u8, displacement: bool) -> serde_json::Value {
+    let Some(&s0) = crossings.last() else {
+        info!("the kr curves do not cross");
+        return json!(null);
+    };
+    let wetting = if wet == 0 { s0 } else { 1.0 - s0 };
+    if displacement {
+        info!("kr crossing at S_w = {wetting:.4} (invading-phase saturation {s0:.4})");
+    } else {
+        info!("kr crossing at S_w = {wetting:.4}");
+    }
+    json!({
+        "saturation_wetting": wetting,
+        "saturation_invading": if displacement { json!(s0) } else { json!(null) },
+        "crossings": crossings.len(),
+    })
 }
 
 /// Whether `kr` of phase `a` lies outside [0, 1] beyond what viscous coupling explains: a

@@ -209,6 +209,22 @@ pub fn relative_permeability(flux: [Real; 2], fluids: &[Fluid; 2], g: Real, k: R
     [0, 1].map(|a| fluids[a].viscosity * flux[a] / (fluids[a].density * g * k))
 }
 
+/// Phase-0 saturations where the two relative permeabilities are equal along `samples` (in
+/// time order for a displacement, in saturation order for steady state): at each sign change
+/// of `kr_0 - kr_1`, interpolated linearly between the two samples around it.
+pub fn kr_crossings(samples: &[TwoPhaseSample]) -> Vec<Real> {
+    samples
+        .windows(2)
+        .filter_map(|w| {
+            let (a, b) = (w[0].kr[0] - w[0].kr[1], w[1].kr[0] - w[1].kr[1]);
+            (a * b < 0.0).then(|| {
+                let f = a / (a - b);
+                w[0].saturation_0 + f * (w[1].saturation_0 - w[0].saturation_0)
+            })
+        })
+        .collect()
+}
+
 fn sample<const D: usize>(
     s: &FlowSolver<D>,
     section: &Section,
@@ -384,5 +400,48 @@ pub fn run_steady_state<const D: usize>(
                 samples,
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(saturation_0: Real, kr: [Real; 2]) -> TwoPhaseSample {
+        TwoPhaseSample {
+            step: 0,
+            time: 0.0,
+            saturation_0,
+            flux: [0.0; 2],
+            kr,
+            max_density_error: 0.0,
+        }
+    }
+
+    #[test]
+    fn crossing_interpolates_between_the_samples_around_it() {
+        // kr_0 - kr_1 goes -0.3 -> +0.1 between S_0 = 0.2 and 0.4: equal at 0.35.
+        let s = [
+            at(0.0, [0.0, 0.0]),
+            at(0.2, [0.1, 0.4]),
+            at(0.4, [0.3, 0.2]),
+            at(0.6, [0.5, 0.1]),
+        ];
+        let c = kr_crossings(&s);
+        assert_eq!(c.len(), 1, "{c:?}");
+        assert!((c[0] - 0.35).abs() < 1e-12, "{c:?}");
+        // Touching zero (the empty first sample) is not a crossing; no change of sign, none.
+        assert!(kr_crossings(&s[..2]).is_empty());
+    }
+
+    #[test]
+    fn noisy_history_reports_every_crossing() {
+        let s = [
+            at(0.1, [0.0, 0.5]),
+            at(0.3, [0.4, 0.2]),
+            at(0.35, [0.2, 0.3]),
+            at(0.5, [0.6, 0.1]),
+        ];
+        assert_eq!(kr_crossings(&s).len(), 3);
     }
 }
