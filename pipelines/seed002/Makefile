@@ -1,8 +1,11 @@
 # Seed 002's basic model (2D random grain pack 90 x 30 + 3 h buffers = 96 x 30, spacing 0.5,
-# phi ~ 0.62; reduced units: sigma 5.5, wetting fluid rho 1, mu 1; non-wetting rho 0.5, mu 0.5)
-# through porekit relperm: drainage (130 deg) and imbibition (50 deg) at the same drive, and
-# drainage at twice the drive. 50 000 steps each by default, as the paper's figures show;
-# the README's table is from STEPS=100000 (broken through, not yet at steady saturation).
+# phi ~ 0.62) through porekit relperm: drainage (130 deg) and imbibition (50 deg) at the same
+# drive, and drainage at twice the drive. As in the paper, the invading fluid is always the
+# heavier aqueous phase ("water": rho 1, mu 1) and the resident one the lighter ("oil":
+# rho 0.5, mu 0.5); the contact angle is water's, so water is the non-wetting phase in
+# drainage and the wetting phase in imbibition. Reduced units, sigma 5.5.
+# 50 000 steps each by default, as the paper's figures show; the README's table is from
+# STEPS=100000 (broken through, not yet at steady saturation).
 #   make -j3 -C pipelines/seed002      # the three runs in parallel (one thread each), then the table
 #   make -C pipelines/seed002 table    # reprint the table
 #   make -C pipelines/seed002 cost     # two-phase step cost against single phase (interleaved)
@@ -14,8 +17,9 @@ STEPS ?= 50000
 # on this scene (reduced units); passed so the three runs do not each measure it again.
 K     ?= 0.27074
 G     ?= 0.5887
-FLUIDS := --sigma 5.5 --wetting-density 1 --wetting-viscosity 1 --nonwetting-density 0.5 --nonwetting-viscosity 0.5
-RUN   = $(PK) --threads 1 relperm $(OUT)/pack.h5 $(FLUIDS) --permeability $(K) --max-steps $(STEPS)
+WATER_WETS  := --sigma 5.5 --wetting-density 1 --wetting-viscosity 1 --nonwetting-density 0.5 --nonwetting-viscosity 0.5
+OIL_WETS    := --sigma 5.5 --wetting-density 0.5 --wetting-viscosity 0.5 --nonwetting-density 1 --nonwetting-viscosity 1
+RUN   = $(PK) --threads 1 relperm $(OUT)/pack.h5 --permeability $(K) --max-steps $(STEPS)
 
 # The cost comparison: threads, steps per run, interleaved repetitions.
 COST_THREADS ?= 2
@@ -34,17 +38,17 @@ $(OUT)/pack.h5: $(ROOT)/samples/seed002_relperm.toml | $(PK)
 	$(PK) mesh --packing $< --buffer 6 --smoothing-ratio 1.6 -o $@
 
 $(OUT)/drain/relperm.json: $(OUT)/pack.h5
-	$(RUN) -o $(OUT)/drain --process drainage --acceleration $(G)
+	$(RUN) $(OIL_WETS) -o $(OUT)/drain --process drainage --acceleration $(G)
 $(OUT)/imb/relperm.json: $(OUT)/pack.h5
-	$(RUN) -o $(OUT)/imb --process imbibition --acceleration $(G)
+	$(RUN) $(WATER_WETS) -o $(OUT)/imb --process imbibition --acceleration $(G)
 $(OUT)/drain2g/relperm.json: $(OUT)/pack.h5
-	$(RUN) -o $(OUT)/drain2g --process drainage --acceleration $$(python3 -c "print(2*$(G))")
+	$(RUN) $(OIL_WETS) -o $(OUT)/drain2g --process drainage --acceleration $$(python3 -c "print(2*$(G))")
 
 table:
 	@python3 $(CURDIR)/table.py $(OUT)
 
 cost: $(OUT)/pack.h5
-	python3 $(CURDIR)/cost.py $(PK) $< $(OUT) $(COST_THREADS) $(COST_STEPS) $(COST_REPS) $(K) $(G) $(FLUIDS)
+	python3 $(CURDIR)/cost.py $(PK) $< $(OUT) $(COST_THREADS) $(COST_STEPS) $(COST_REPS) $(K) $(G) $(OIL_WETS)
 
 clean:
 	rm -rf $(OUT)

@@ -27,25 +27,45 @@ pub fn number_density<const D: usize>(
 /// with wall neighbours at their prescribed (zero) velocity. Unlike summation, it is blind to
 /// how the particles happen to be arranged, so a relaxed, slightly irregular wall layer does
 /// not create spurious pressure. `velocity` covers fluid particles only.
+///
+/// `positions` are those after a drift of `dt` with `velocity`; the kernel gradient is taken
+/// at the drift's midpoint, `x_ij - (dt/2) v_ij`. Then `dt` times the rate is the change of
+/// the kernel sum over the drift to third order in `dt`. At the end point the second-order
+/// error is `(dt^2/2) v_ij . H_ij . v_ij` (`H` the kernel's Hessian). That error does not
+/// average out: a particle jittering in a cage of neighbours piles it up. In seed 002's pack,
+/// a two-particle blob of trapped oil at a wall drifted, at twice the drive, from a summation
+/// density 16 % low to a continuity density 12 % high in 40 000 steps.
 pub fn continuity_rate<const D: usize>(
     out: &mut [Real],
     scratch: &mut Vec<Real>,
     positions: &[Vector<D>],
     velocity: &[Vector<D>],
+    dt: Real,
     neighbors: &HalfList,
     kernels: &PairKernels,
     domain: &Domain<D>,
 ) {
+    let half = 0.5 * dt;
     let term = |i: usize, j: usize| {
-        let d = domain.min_image(positions[i] - positions[j]);
+        let dv = relative_velocity(i, j, velocity);
+        let d = domain.min_image(positions[i] - positions[j]) - half * dv;
         let [dw_r, _] = kernels.at(d.norm_squared());
-        Some(continuity_term(i, j, velocity, d, dw_r))
+        Some(dv.dot(&d) * dw_r)
     };
     neighbors.sum(scratch, out, term);
 }
 
-/// The continuity equation's pair term `(v_i - v_j) . x_ij (dW/dr)/r` (shared with the
-/// one-sweep momentum sweep); `j` beyond `velocity` is a wall particle at rest.
+/// `v_i - v_j`; `j` beyond `velocity` is a wall particle at rest.
+#[inline(always)]
+fn relative_velocity<const D: usize>(i: usize, j: usize, velocity: &[Vector<D>]) -> Vector<D> {
+    match velocity.get(j) {
+        Some(vj) => velocity[i] - vj,
+        None => velocity[i],
+    }
+}
+
+/// The continuity equation's pair term `(v_i - v_j) . x_ij (dW/dr)/r` at the current
+/// positions (the one-sweep momentum sweep's).
 #[inline(always)]
 pub fn continuity_term<const D: usize>(
     i: usize,
@@ -54,11 +74,7 @@ pub fn continuity_term<const D: usize>(
     d: Vector<D>,
     dw_r: Real,
 ) -> Real {
-    let dv = match velocity.get(j) {
-        Some(vj) => velocity[i] - vj,
-        None => velocity[i],
-    };
-    dv.dot(&d) * dw_r
+    relative_velocity(i, j, velocity).dot(&d) * dw_r
 }
 
 /// Particle shifting (Lind et al. 2012, in the Fickian form): `dx_i = -beta h^2 grad C_i`,

@@ -477,6 +477,7 @@ impl<const D: usize> FlowSolver<D> {
             &mut self.scalar_scratch,
             &self.positions,
             &self.velocity[..nf],
+            dt,
             &self.pairs,
             &self.pair_kernels,
             &self.domain,
