@@ -104,3 +104,72 @@ fn one_sweep_fails_far_beyond_its_limit_where_two_sweeps_hold() {
     );
     assert_eq!(bad_two, None);
 }
+
+/// Number densities by kernel sum over all particles (fluid and wall), for comparison.
+fn kernel_sums(s: &FlowSolver<2>) -> Vec<f64> {
+    (0..s.n_fluid)
+        .map(|i| {
+            s.positions
+                .iter()
+                .map(|x| s.domain.min_image(s.positions[i] - x).norm())
+                .filter(|&r| r < s.kernel.support)
+                .map(|r| s.kernel.w(r))
+                .sum()
+        })
+        .collect()
+}
+
+/// The two-sweep continuity density follows the particles' arrangement: with the rate's
+/// kernel gradient at the drift's midpoint, `dt` times the rate is the kernel sum's change to
+/// third order. Jittering particles (random velocities in a periodic box, little viscosity)
+/// keep the continuity density on their kernel sum; with the gradient at the end of the
+/// drift the second-order error `(dt^2/2) v.H.v` piled up: 0.275 of the rest density on
+/// average after these 3 000 steps, against 5.4e-5 at the midpoint.
+#[test]
+fn continuity_density_follows_the_kernel_sum_under_jitter() {
+    let scene = common::fluid_box::<2>(16.0, 1.0, KernelKind::WendlandC2, 1.3);
+    let spec = RunSpec {
+        density: 1.0,
+        viscosity: 0.01,
+        acceleration: Some(0.0),
+        sound_speed: Some(10.0),
+        sweeps: Some(Sweeps::Two),
+        background_pressure_ratio: Some(0.0),
+        ..RunSpec::default()
+    };
+    let (params, _) = plan_run(&scene, &spec, 0);
+    let mut s = FlowSolver::new(&scene, params).unwrap();
+    // Reproducible jitter: components uniform in [-1, 1] (Mach 0.1), zero mean.
+    let mut state = 12345u64;
+    let mut uniform = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    for v in &mut s.velocity[..s.n_fluid] {
+        for c in v.iter_mut() {
+            *c = uniform();
+        }
+    }
+    let n0 = s.eos.rest_number_density;
+    let deviation = |s: &FlowSolver<2>| {
+        let sums = kernel_sums(s);
+        let dev = sums
+            .iter()
+            .zip(&s.number_density)
+            .map(|(a, b)| (b - a).abs() / n0);
+        dev.sum::<f64>() / s.n_fluid as f64
+    };
+    let start = deviation(&s);
+    for _ in 0..3000 {
+        let dt = s.stable_dt();
+        s.step(dt).unwrap();
+    }
+    let end = deviation(&s);
+    println!("continuity - kernel sum: mean {start:.2e} at the start, {end:.2e} after 3000 steps");
+    assert!(
+        end < 1e-3,
+        "continuity drifted from the kernel sum by {end:.2e}"
+    );
+}
