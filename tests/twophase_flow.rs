@@ -133,13 +133,13 @@ impl porekit::geometry::LevelSet<2> for PiercedBlock {
 ///
 /// The slit is long (30 apertures) so that the meniscus' capillary number
 /// `Ca = mu dL/dt / sigma = mu b cos(theta) / (6 [mu L + mu2 (l_c - L)])` stays below 0.01.
-/// At the measured Ca of 0.0077 the dynamic contact angle of hydrodynamic theory (Cox-Voinov,
+/// At the measured Ca of 0.0077-0.0078 the dynamic contact angle of hydrodynamic theory (Cox-Voinov,
 /// `theta_d^3 = theta^3 + 9 Ca ln(x/l)`, `ln(x/l)` 3 to 5) is 40-45 deg, a slope 12-18 % below
 /// the formula's (VALIDATION names the dynamic angle as the main deviation).
 ///
 /// The scene is meshed with Wendland C2 at 1.6 spacings, the kernel two-phase scenes need
 /// (README, *Two-phase*). Measured 2026-12-15: 10.5 % below the formula's slope (apparent angle
-/// 39.2 deg, Ca 0.0077). Before the pair force was tapered (`physics::pairforce`) the liquid
+/// 39.2 deg, Ca 0.0077); 9.9 % (38.7 deg, Ca 0.0078) with the midpoint continuity (session 10). Before the pair force was tapered (`physics::pairforce`) the liquid
 /// crossed the slit as a plug of lattice rows, at 30 % of the slope with the 1.3-spacing
 /// kernel; tapered, 64 % with that kernel, 91 % at 1.8 and 95 % at 2.0 spacings.
 #[test]

@@ -98,7 +98,8 @@ fn laplace_sigma<const D: usize>(radii: &[Real], margin: Real, t_end: Real, rati
 
 /// 2D discs at R = 10, 14, 18 spacings (VALIDATION T1 asks for R >= 10) with the two-phase
 /// kernel (Wendland C2 at 1.6 spacings). Measured 2026-12-15 with the tapered pair force:
-/// sigma = 1.018 (+1.8 %). The fit is sensitive to both choices: at 1.3 spacings the same radii
+/// sigma = 1.018 (+1.8 %); 1.017 (+1.7 %) since the continuity density's kernel gradient is
+/// taken at the drift's midpoint (session 10). The fit is sensitive to both choices: at 1.3 spacings the same radii
 /// give 1.097 (+9.7 %); at 1.6 spacings R = 8, 12, 16 give 0.809 (-19 %, the R = 8 disc's inner
 /// average lies within the pair reach of its interface).
 #[test]
@@ -112,7 +113,8 @@ fn young_laplace_2d() {
 /// cutoffs between a drop and its periodic image).
 ///
 /// Measured 2026-12-15 (2 cores) with the tapered pair force and the 1.3-spacing kernel: at
-/// R = 8, 10, 12, margin 12, t = 30, sigma = 1.034 (+3.4 %, 180 s). With the sharply cut force:
+/// R = 8, 10, 12, margin 12, t = 30, sigma = 1.034 (+3.4 %, 180 s); 1.031 (+3.1 %) with the
+/// midpoint continuity (session 10). With the sharply cut force:
 /// 1.035; with margin 14 and t = 40, 0.970 (-3.0 %); at R = 6, 8, 10, 0.826 (-17 %), R = 6
 /// leaving the inner average within the pair reach of the interface. The two-phase kernel
 /// (1.6 spacings) at R = 8, 10, 12 gives 0.837 (-16 %), the R = 8 sphere low as in 2D; larger
