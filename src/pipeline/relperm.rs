@@ -312,11 +312,7 @@ fn displacement<const D: usize>(
             .map_or("none".to_string(), |t| format!("t = {t:.4e} s"))
     );
     let crossing = kr_crossing_json(&kr_crossings(samples), wet, true);
-    let wetting_initial = if wet == 0 {
-        1.0 - initial_resident
-    } else {
-        initial_resident
-    };
+    let wetting_initial = wetting_saturation(1.0 - initial_resident, wet);
     Ok(json!({
         "process": s.process.name(),
         "contact_angle_deg": s.contact_angle_deg,
@@ -328,7 +324,7 @@ fn displacement<const D: usize>(
         "initial_saturation": wetting_initial,
         "residual_saturation": residual,
         "residual_phase": if wet == 1 { "wetting" } else { "nonwetting" },
-        "final_saturation_wetting": if wet == 0 { last.saturation_0 } else { 1.0 - last.saturation_0 },
+        "final_saturation_wetting": wetting_saturation(last.saturation_0, wet),
         "recovery_factor": recovery,
         "breakthrough_time": outcome.breakthrough_time,
         "kr_crossing": crossing,
@@ -454,6 +450,15 @@ fn steady_state<const D: usize>(
     }))
 }
 
+/// The wetting phase's saturation, given phase 0's and which phase (`wet`) wets.
+fn wetting_saturation(s0: Real, wet: u8) -> Real {
+    if wet == 0 {
+        s0
+    } else {
+        1.0 - s0
+    }
+}
+
 /// The kr crossing (`kr_w = kr_nw`) for relperm.json, given the phase-0 saturations of every
 /// crossing and which phase wets: the last crossing, on the wetting phase's saturation and,
 /// for a displacement, on the invading phase's (phase 0; seed 002 draws its curves against
@@ -464,7 +469,7 @@ fn kr_crossing_json(crossings: &[Real], wet: u8, displacement: bool) -> serde_js
         info!("the kr curves do not cross");
         return json!(null);
     };
-    let wetting = if wet == 0 { s0 } else { 1.0 - s0 };
+    let wetting = wetting_saturation(s0, wet);
     if displacement {
         info!("kr crossing at S_w = {wetting:.4} (invading-phase saturation {s0:.4})");
     } else {
@@ -511,11 +516,7 @@ fn write_csv(
     );
     for x in samples {
         let (w, nw) = (wet as usize, 1 - wet as usize);
-        let sw = if wet == 0 {
-            x.saturation_0
-        } else {
-            1.0 - x.saturation_0
-        };
+        let sw = wetting_saturation(x.saturation_0, wet);
         let recovery = initial_resident.map_or(String::new(), |s0| {
             format!("{:.6}", recovery_factor(s0, x.saturation_0))
         });
@@ -543,13 +544,7 @@ fn plots(
     initial_resident: Option<Real>,
 ) -> anyhow::Result<()> {
     let (w, nw) = (wet as usize, 1 - wet as usize);
-    let sw = |x: &TwoPhaseSample| {
-        if wet == 0 {
-            x.saturation_0
-        } else {
-            1.0 - x.saturation_0
-        }
-    };
+    let sw = |x: &TwoPhaseSample| wetting_saturation(x.saturation_0, wet);
     let style = if s.process == Process::SteadyState {
         Style::LineMarkers
     } else {
