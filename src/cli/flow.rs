@@ -31,7 +31,7 @@ pub struct FlowArgs {
     #[arg(long)]
     pub solver: Option<String>,
     /// Convergence: for the steady solver the relative residual of the scaled system
-    /// (default 1e-6); for the Lagrangian one the relative change of the flow rate over one
+    /// (default 1e-4); for the Lagrangian one the relative change of the flow rate over one
     /// window (default 1e-4).
     #[arg(long)]
     pub tolerance: Option<f64>,

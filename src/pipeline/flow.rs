@@ -68,7 +68,7 @@ impl SteadySpec {
 impl Default for SteadySpec {
     fn default() -> Self {
         Self {
-            tolerance: 1e-6,
+            tolerance: 1e-4,
             max_iterations: 20_000,
             restart: 150,
             stabilisation: 0.01,
@@ -442,16 +442,13 @@ fn run_axis_steady<const D: usize>(
     let start = Instant::now();
     let mut bar = residual_bar(stop.tolerance);
     let mut history: Vec<Progress> = Vec::new();
-    // The last two iterates' k: the latest for the bar, their change for flow.json.
-    let (mut previous_k, mut last_k): (Option<Real>, Option<Real>) = (None, None);
     let method = s.steady.method(system.unknowns());
     let sol = system.solve(params.body_acceleration, None, method, stop, axis, |p| {
         history.push(*p);
-        if let Some(u) = p.darcy_velocity {
-            previous_k = last_k;
-            last_k = Some(darcy_permeability(mu, rho, g, u));
-        }
-        bar.update(p, last_k);
+        bar.update(
+            p,
+            p.darcy_velocity.map(|u| darcy_permeability(mu, rho, g, u)),
+        );
     });
     bar.finish();
     let wall = start.elapsed().as_secs_f64();
@@ -469,11 +466,8 @@ fn run_axis_steady<const D: usize>(
         wall,
     );
     let k = core.permeability_m2;
-    // Change of k over the last restart: how settled k is beside the residual.
-    let k_change = match (previous_k, last_k) {
-        (Some(a), Some(b)) if b != 0.0 => ((b - a) / b).abs(),
-        _ => Real::NAN,
-    };
+    // Relative change of k over the last iterations: how settled k is beside the residual.
+    let k_change = permeability_change(&history, K_CHANGE_ITERATIONS);
     if !out.converged {
         warn!(
             "steady solve not converged within --max-iterations {}: relative residual {:.2e} > {:.1e}",
@@ -511,7 +505,7 @@ fn run_axis_steady<const D: usize>(
         write_flow_vtu(&s.output.join(format!("flow{suffix}.vtu")), scene, &snap)?;
     }
     Ok(core.with(json!({
-        "permeability_change_last_restart": k_change,
+        "permeability_change_last_10_iterations": k_change,
         "steps": 0,
         "simulated_time": 0.0,
         "setup_seconds": setup_seconds,
@@ -551,6 +545,30 @@ fn steady_snapshot<const D: usize>(
         number_density: vec![rest_number_density; n],
         pressure,
         phase,
+    }
+}
+
+/// Iterations over which flow.json reports the steady solve's change of k.
+const K_CHANGE_ITERATIONS: usize = 10;
+
+/// `|U_last - U_earlier| / |U_last|` between the last iterate with a Darcy velocity and the
+/// one `iterations` before it (NaN when the history is shorter): the relative change of k.
+fn permeability_change(history: &[Progress], iterations: usize) -> Real {
+    let with_u: Vec<(usize, Real)> = history
+        .iter()
+        .filter_map(|p| p.darcy_velocity.map(|u| (p.iteration, u)))
+        .collect();
+    let Some(&(last_it, last)) = with_u.last() else {
+        return Real::NAN;
+    };
+    let earlier = with_u
+        .iter()
+        .rev()
+        .find(|(it, _)| it + iterations <= last_it)
+        .map(|&(_, u)| u);
+    match earlier {
+        Some(u) if last != 0.0 => ((last - u) / last).abs(),
+        _ => Real::NAN,
     }
 }
 

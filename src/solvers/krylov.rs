@@ -88,7 +88,8 @@ pub fn solve(
     x: &mut [Real],
     method: Method,
     stop: Stop,
-    mut monitor: impl FnMut(usize, Real, Option<&[Real]>),
+    observable: Option<&[Real]>,
+    mut monitor: impl FnMut(usize, Real, Option<Real>),
 ) -> Outcome {
     assert_eq!(b.len(), op.dimension());
     assert_eq!(x.len(), op.dimension());
@@ -102,8 +103,17 @@ pub fn solve(
         };
     }
     match method {
-        Method::Gmres { restart } => gmres(op, b, x, restart.max(1), stop, b_norm, &mut monitor),
-        Method::Bicgstab => bicgstab(op, b, x, stop, b_norm, &mut monitor),
+        Method::Gmres { restart } => gmres(
+            op,
+            b,
+            x,
+            restart.max(1),
+            stop,
+            b_norm,
+            observable,
+            &mut monitor,
+        ),
+        Method::Bicgstab => bicgstab(op, b, x, stop, b_norm, observable, &mut monitor),
     }
 }
 
@@ -114,7 +124,8 @@ fn gmres(
     m: usize,
     stop: Stop,
     b_norm: Real,
-    monitor: &mut impl FnMut(usize, Real, Option<&[Real]>),
+    observable: Option<&[Real]>,
+    monitor: &mut impl FnMut(usize, Real, Option<Real>),
 ) -> Outcome {
     let n = op.dimension();
     let mut r = vec![0.0; n];
@@ -135,12 +146,19 @@ fn gmres(
         }
         basis.clear();
         basis.push(r.iter().map(|v| v / beta).collect());
+        // The observable of the cycle's start and of each basis vector, so the
+        // iterate's observable is known at every step without forming the iterate.
+        let observed_start = observable.map(|l| dot(l, x));
+        let mut observed_directions: Vec<Real> = Vec::with_capacity(m);
         g.fill(0.0);
         g[0] = beta;
         let mut k = 0;
         while k < m && iterations < stop.max_iterations {
             let mut w = vec![0.0; n];
             op.apply(&basis[k], &mut w);
+            if let Some(l) = observable {
+                observed_directions.push(dot(l, &basis[k]));
+            }
             iterations += 1;
             // Modified Gram-Schmidt.
             for i in 0..=k {
@@ -173,23 +191,38 @@ fn gmres(
                 break;
             }
             basis.push(w.iter().map(|v| v / w_norm).collect());
-            monitor(iterations, estimate, None);
+            let observed = observed_start.map(|start| {
+                let y = back_substitute(&h, &g, k);
+                start
+                    + y.iter()
+                        .zip(&observed_directions)
+                        .map(|(a, b)| a * b)
+                        .sum::<Real>()
+            });
+            monitor(iterations, estimate, observed);
         }
-        // Back substitution for the correction's coefficients, then x += V y.
-        let mut y = vec![0.0; k];
-        for i in (0..k).rev() {
-            let mut s = g[i];
-            for j in i + 1..k {
-                s -= h[j][i] * y[j];
-            }
-            y[i] = s / h[i][i];
-        }
+        // The correction's coefficients, then x += V y.
+        let y = back_substitute(&h, &g, k);
         for (yi, v) in y.iter().zip(&basis) {
             axpy(*yi, v, x);
         }
         beta = residual(op, b, x, &mut r);
-        monitor(iterations, beta / b_norm, Some(x));
+        monitor(iterations, beta / b_norm, observable.map(|l| dot(l, x)));
     }
+}
+
+/// Coefficients `y` of the first `k` directions minimising the GMRES residual: the upper
+/// triangular solve `H y = g` on the rotated Hessenberg columns `h`.
+fn back_substitute(h: &[Vec<Real>], g: &[Real], k: usize) -> Vec<Real> {
+    let mut y = vec![0.0; k];
+    for i in (0..k).rev() {
+        let mut s = g[i];
+        for j in i + 1..k {
+            s -= h[j][i] * y[j];
+        }
+        y[i] = s / h[i][i];
+    }
+    y
 }
 
 fn bicgstab(
@@ -198,7 +231,8 @@ fn bicgstab(
     x: &mut [Real],
     stop: Stop,
     b_norm: Real,
-    monitor: &mut impl FnMut(usize, Real, Option<&[Real]>),
+    observable: Option<&[Real]>,
+    monitor: &mut impl FnMut(usize, Real, Option<Real>),
 ) -> Outcome {
     let n = op.dimension();
     let mut r = vec![0.0; n];
@@ -237,7 +271,7 @@ fn bicgstab(
             .zip(&t)
             .for_each(|((r, s), t)| *r = s - omega * t);
         res = norm(&r);
-        monitor(iterations, res / b_norm, Some(x));
+        monitor(iterations, res / b_norm, observable.map(|l| dot(l, x)));
     }
     // The recursive residual drifts from the true one in long runs: report the true one.
     let res = residual(op, b, x, &mut r) / b_norm;
@@ -289,7 +323,7 @@ mod tests {
                 tolerance: 1e-10,
                 max_iterations: 5000,
             };
-            let out = solve(&mut op, &b, &mut x, method, stop, |_, _, _| {});
+            let out = solve(&mut op, &b, &mut x, method, stop, None, |_, _, _| {});
             assert!(out.converged, "{method:?}: {out:?}");
             let err = x
                 .iter()
@@ -297,6 +331,39 @@ mod tests {
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, Real::max);
             assert!(err < 1e-8, "{method:?}: max error {err}");
+        }
+    }
+
+    /// The observable GMRES reports inside a cycle is `l . x` of the iterate it would form
+    /// if it stopped there.
+    #[test]
+    fn gmres_tracks_the_observable_of_each_iterate() {
+        let n = 200;
+        let mut op = Tridiagonal(n);
+        let b: Vec<Real> = (0..n).map(|i| 1.0 + (i as Real * 0.3).cos()).collect();
+        let l: Vec<Real> = (0..n).map(|i| (i % 7) as Real).collect();
+        let method = Method::Gmres { restart: 30 };
+        let run = |op: &mut Tridiagonal, max_iterations: usize| {
+            let stop = Stop {
+                tolerance: 1e-12,
+                max_iterations,
+            };
+            let mut seen = Vec::new();
+            let mut x = vec![0.0; n];
+            solve(op, &b, &mut x, method, stop, Some(&l), |it, _, u| {
+                seen.push((it, u.unwrap()))
+            });
+            (x, seen)
+        };
+        let (_, seen) = run(&mut op, 80);
+        for stop_at in [7, 29, 45] {
+            let (x, _) = run(&mut op, stop_at);
+            let tracked = seen.iter().find(|(it, _)| *it == stop_at).unwrap().1;
+            let formed = dot(&l, &x);
+            assert!(
+                (tracked - formed).abs() <= 1e-10 * formed.abs(),
+                "iteration {stop_at}: tracked {tracked}, formed {formed}"
+            );
         }
     }
 

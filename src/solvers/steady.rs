@@ -71,9 +71,9 @@ pub struct StokesSystem<const D: usize> {
     /// Symmetric scaling of each fluid particle's velocity and pressure unknowns.
     velocity_scale: Vec<Real>,
     pressure_scale: Vec<Real>,
-    /// Scratch: wall pressure and velocity, the pair sums.
-    wall_pressure: Vec<Real>,
-    wall_velocity: Vec<Vector<D>>,
+    /// Scratch: velocity and pressure of the fluid then the walls (extrapolated), the pair
+    /// sums.
+    fields: Vec<(Vector<D>, Real)>,
     sums: Vec<PairTerms<D>>,
     scratch: Vec<PairTerms<D>>,
     /// Body acceleration applied by [`StokesSystem::residual`] when it includes the source.
@@ -190,8 +190,7 @@ impl<const D: usize> StokesSystem<D> {
                 / laplacian,
             velocity_scale: Vec::new(),
             pressure_scale: Vec::new(),
-            wall_pressure: vec![0.0; p.n_solid()],
-            wall_velocity: vec![Vector::<D>::zeros(); p.n_solid()],
+            fields: vec![(Vector::<D>::zeros(), 0.0); nf + p.n_solid()],
             sums: vec![PairTerms::zero(); nf],
             scratch: Vec::new(),
             body_acceleration: Vector::<D>::zeros(),
@@ -252,10 +251,18 @@ impl<const D: usize> StokesSystem<D> {
         let nf = self.n_fluid;
         let (vs, ps) = (&self.velocity_scale, &self.pressure_scale);
         let lambda_scale = 1.0 / (nf as Real).sqrt();
-        let velocity =
-            |i: usize| -> Vector<D> { Vector::<D>::from_fn(|a, _| y[D * i + a] * vs[i]) };
-        let pressure = |i: usize| y[D * nf + i] * ps[i];
         let lambda = y[(D + 1) * nf];
+        // Unscaled velocity and pressure side by side, fluid then walls, so a pair reads
+        // each partner from one place.
+        let (fluid_fields, wall_fields) = self.fields.split_at_mut(nf);
+        let (yv, yp) = y.split_at(D * nf);
+        fluid_fields
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, (v, p))| {
+                *v = Vector::<D>::from_fn(|a, _| yv[D * i + a] * vs[i]);
+                *p = yp[i] * ps[i];
+            });
         // Wall extrapolation: p_w = sum_f a_wf p_f (+ rho g . lever), v_w = -sum_f a_wf v_f.
         let hydro = if with_source {
             self.density * self.body_acceleration
@@ -263,22 +270,23 @@ impl<const D: usize> StokesSystem<D> {
             Vector::<D>::zeros()
         };
         let (wn, ww, lever) = (&self.wall_neighbors, &self.wall_weights, &self.wall_lever);
-        self.wall_pressure
+        let fluid_fields = &*fluid_fields;
+        wall_fields
             .par_iter_mut()
-            .zip(self.wall_velocity.par_iter_mut())
             .enumerate()
-            .for_each(|(w, (pw, vw))| {
+            .for_each(|(w, (vw, pw))| {
                 let (lo, hi) = (wn.offsets[w], wn.offsets[w + 1]);
                 let (mut p, mut v) = (hydro.dot(&lever[w]), Vector::<D>::zeros());
                 for (&a, &f) in ww[lo..hi].iter().zip(&wn.indices[lo..hi]) {
-                    p += a * pressure(f as usize);
-                    v -= a * velocity(f as usize);
+                    let (vf, pf) = &fluid_fields[f as usize];
+                    p += a * pf;
+                    v -= a * vf;
                 }
                 *pw = p;
                 *vw = v;
             });
         let (pos, domain, kernels) = (&self.positions, &self.domain, &self.kernels);
-        let (wp, wv) = (&self.wall_pressure, &self.wall_velocity);
+        let fields = &self.fields;
         let (cp, cv, cs) = (
             self.pressure_coefficient,
             self.viscous_coefficient,
@@ -288,16 +296,10 @@ impl<const D: usize> StokesSystem<D> {
             let d = domain.min_image(pos[i] - pos[j]);
             let [dw_r, visc] = kernels.at(d.norm_squared());
             let g = dw_r * d;
-            let vi = velocity(i);
-            let (pj, vj, vj_continuity) = if j < nf {
-                let vj = velocity(j);
-                (pressure(j), vj, vj)
-            } else {
-                // Walls are at rest in the continuity equation; their extrapolated velocity
-                // enters the viscous term only.
-                (wp[j - nf], wv[j - nf], Vector::<D>::zeros())
-            };
-            let pi = pressure(i);
+            let ((vi, pi), (vj, pj)) = (fields[i], fields[j]);
+            // Walls are at rest in the continuity equation; their extrapolated velocity
+            // enters the viscous term only.
+            let vj_continuity = if j < nf { vj } else { Vector::<D>::zeros() };
             let momentum = -cp * (pi + pj) * g + cv * visc * (vi - vj);
             // The continuity row times `-c_p`, so the coupling blocks are each other's
             // transpose (exactly so away from walls) and the system is symmetric there.
@@ -335,6 +337,16 @@ impl<const D: usize> StokesSystem<D> {
         gauge_row[0] = lambda_scale * krylov::sum(pressures);
     }
 
+    /// Weights `l` with `l . y` the Darcy velocity along `axis` of the scaled unknowns `y`.
+    fn darcy_weights(&self, axis: usize) -> Vec<Real> {
+        let volume_share = self.spacing.powi(D as i32) / self.domain.volume();
+        let mut l = vec![0.0; self.unknowns()];
+        for (i, s) in self.velocity_scale.iter().enumerate() {
+            l[D * i + axis] = s * volume_share;
+        }
+        l
+    }
+
     /// Darcy velocity of the scaled unknowns `y` (m/s).
     fn darcy_velocity(&self, y: &[Real]) -> Vector<D> {
         darcy_velocity(y, &self.velocity_scale, self.spacing, &self.domain)
@@ -358,14 +370,22 @@ impl<const D: usize> StokesSystem<D> {
         self.residual(&zeros, &mut b, true);
         b.par_iter_mut().for_each(|v| *v = -*v);
         let mut y = guess.map_or_else(|| zeros.clone(), <[Real]>::to_vec);
-        let (scale, spacing, domain) = (self.velocity_scale.clone(), self.spacing, self.domain);
-        let outcome = krylov::solve(&mut Linear(self), &b, &mut y, method, stop, |it, res, x| {
-            on_progress(&Progress {
-                iteration: it,
-                residual: res,
-                darcy_velocity: x.map(|x| darcy_velocity(x, &scale, spacing, &domain)[axis]),
-            })
-        });
+        let observable = self.darcy_weights(axis);
+        let outcome = krylov::solve(
+            &mut Linear(self),
+            &b,
+            &mut y,
+            method,
+            stop,
+            Some(&observable),
+            |it, res, u| {
+                on_progress(&Progress {
+                    iteration: it,
+                    residual: res,
+                    darcy_velocity: u,
+                })
+            },
+        );
         self.solution(&y, outcome)
     }
 
@@ -398,8 +418,8 @@ impl<const D: usize> StokesSystem<D> {
         StokesSolution {
             velocity,
             pressure,
-            wall_velocity: self.wall_velocity.clone(),
-            wall_pressure: self.wall_pressure.clone(),
+            wall_velocity: self.fields[nf..].iter().map(|(v, _)| *v).collect(),
+            wall_pressure: self.fields[nf..].iter().map(|(_, p)| *p).collect(),
             darcy_velocity: self.darcy_velocity(y),
             outcome,
             gauge_share: gauge_max / continuity_scale,
