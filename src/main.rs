@@ -1,7 +1,13 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    match porekit::cli::run() {
+    let cli = match porekit::cli::parse() {
+        Ok(Some(cli)) => cli,
+        Ok(None) => return ExitCode::SUCCESS,
+        // A usage error is bad input: exit 1 (2 is kept for numerical failure).
+        Err(_) => return ExitCode::from(1),
+    };
+    match porekit::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {err:#}");

@@ -35,6 +35,72 @@ pub struct Scene<const D: usize> {
     pub report: MeshReport,
 }
 
+impl<const D: usize> Scene<D> {
+    /// Every value a run relies on, checked before any work: a finite box with positive
+    /// edges, a positive spacing, a smoothing length in `(0.5, 3]` spacings (the range
+    /// `porekit mesh` writes) whose kernel fits twice into every periodic edge, a porosity in
+    /// `[0, 1]`, finite positions with the fluid inside the box, positive volumes. The error
+    /// names the attribute or dataset and the value.
+    pub fn check(&self) -> Result<(), String> {
+        let (min, max) = (self.domain.min, self.domain.max);
+        for a in 0..D {
+            if !(min[a].is_finite() && max[a].is_finite() && max[a] > min[a]) {
+                return Err(format!(
+                    "attributes `domain_min`/`domain_max` on axis {a} are {:e}/{:e}: a finite box with max > min is needed",
+                    min[a], max[a]
+                ));
+            }
+        }
+        let dx = self.spacing;
+        if !(dx.is_finite() && dx > 0.0) {
+            return Err(format!(
+                "attribute `spacing` = {dx:e} must be finite and positive"
+            ));
+        }
+        let ratio = self.smoothing_length / dx;
+        if !(ratio > 0.5 && ratio <= 3.0) {
+            return Err(format!(
+                "attribute `smoothing_length` = {:e} m is {ratio} spacings; (0.5, 3] spacings expected",
+                self.smoothing_length
+            ));
+        }
+        let support = crate::kernel::Kernel::new(self.kernel, self.smoothing_length, D).support;
+        for a in (0..D).filter(|&a| self.domain.periodic[a]) {
+            let edge = max[a] - min[a];
+            if edge < 2.0 * support {
+                return Err(format!(
+                    "periodic edge {edge:e} m on axis {a} is shorter than twice the kernel support {support:e} m"
+                ));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.porosity) {
+            return Err(format!(
+                "attribute `porosity` = {} must lie in [0, 1]",
+                self.porosity
+            ));
+        }
+        let p = &self.particles;
+        let slack = dx;
+        for (i, x) in p.positions.iter().enumerate() {
+            let inside = (0..D).all(|a| x[a] >= min[a] - slack && x[a] <= max[a] + slack);
+            if !x.iter().all(|v| v.is_finite()) || (i < p.n_fluid && !inside) {
+                return Err(format!(
+                    "dataset `/particles/position` of {} particle {i} is {:?}: positions must be finite, fluid inside the box",
+                    if i < p.n_fluid { "fluid" } else { "solid" },
+                    x.as_slice()
+                ));
+            }
+        }
+        if let Some(i) = p.volumes.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(format!(
+                "dataset `/particles/volume` of particle {i} is {:e}: volumes must be finite and positive",
+                p.volumes[i]
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Measured quality of `porekit mesh` (stored as scene attributes).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MeshReport {

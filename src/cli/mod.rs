@@ -16,6 +16,8 @@ use std::path::PathBuf;
 #[command(
     name = "porekit",
     version,
+    // `--flag -1` reads -1 as the value (range checks name it), not as an unknown flag.
+    allow_negative_numbers = true,
     about = "Digital rock physics with SPH: particle scenes, permeability, relative permeability"
 )]
 pub struct Cli {
@@ -35,11 +37,14 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Image stack or generated packing -> particle scene (HDF5, optional VTU).
+    #[command(allow_negative_numbers = true)]
     Mesh(Box<MeshArgs>),
     /// Single-phase flow to steady state -> absolute permeability (flow.json).
+    #[command(allow_negative_numbers = true)]
     Flow(Box<FlowCommand>),
     /// Two-phase drainage, imbibition or steady-state flow -> relative permeability,
     /// residual saturation, recovery factor (relperm.json, relperm.csv, plots).
+    #[command(allow_negative_numbers = true)]
     Relperm(Box<RelpermCommand>),
     /// Print a summary of a scene or state file.
     Info {
@@ -94,9 +99,25 @@ fn positive(flag: &str, value: Option<f64>) -> anyhow::Result<Option<f64>> {
     }
 }
 
-/// Parse the command line and run it.
-pub fn run() -> anyhow::Result<()> {
-    let cli = Cli::parse();
+/// Parse the command line: help and version requests are printed and give `Ok(None)`; a usage
+/// error is printed and gives `Err` (exit code 1, bad input, as every other input error).
+pub fn parse() -> Result<Option<Cli>, clap::Error> {
+    match Cli::try_parse() {
+        Ok(cli) => Ok(Some(cli)),
+        Err(e) => {
+            // Printing to a closed stream is not worth an error of its own.
+            let _ = e.print();
+            if e.use_stderr() {
+                Err(e)
+            } else {
+                Ok(None)
+            }
+        }
+    }
+}
+
+/// Run a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
     crate::log::set_level(if cli.quiet {
         0
     } else if cli.verbose {

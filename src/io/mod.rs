@@ -67,6 +67,42 @@ impl IoError {
     }
 }
 
+/// Refuse to run when one of `outputs` is the same file as `input` (through any path, link or
+/// `..`), before anything is written: an output never overwrites what the run reads.
+pub fn refuse_overwriting_input(
+    input: &Path,
+    outputs: impl IntoIterator<Item = PathBuf>,
+) -> Result<(), IoError> {
+    let Ok(input_file) = FileIdentity::of(input) else {
+        // An input that cannot be opened is reported by its reader.
+        return Ok(());
+    };
+    for output in outputs {
+        if FileIdentity::of(&output).is_ok_and(|o| o == input_file) {
+            return Err(IoError::write(
+                &output,
+                format!(
+                    "it is the input {}; writing it would destroy the input (choose another output path)",
+                    input.display()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Device and inode of an existing file: equal for every path that reaches it.
+#[derive(PartialEq, Eq)]
+struct FileIdentity(u64, u64);
+
+impl FileIdentity {
+    fn of(path: &Path) -> std::io::Result<Self> {
+        use std::os::unix::fs::MetadataExt;
+        let m = std::fs::metadata(path)?;
+        Ok(Self(m.dev(), m.ino()))
+    }
+}
+
 /// A root attribute value of an HDF5 output file (units are those of the named quantity).
 #[derive(Clone, Debug, PartialEq)]
 pub enum AttrValue {

@@ -512,7 +512,7 @@ pub fn read_scene<const D: usize>(path: &Path) -> Result<Scene<D>, IoError> {
     let surface_distance = r.dataset("surface_distance", &[n])?;
     let volumes = r.dataset("volume", &[n])?;
 
-    Ok(Scene {
+    let scene = Scene {
         particles: ParticleSet {
             positions,
             n_fluid,
@@ -534,7 +534,9 @@ pub fn read_scene<const D: usize>(path: &Path) -> Result<Scene<D>, IoError> {
         buffer_layers: r.scalar::<u32>("buffer_layers")? as usize,
         source: r.string("source")?,
         report,
-    })
+    };
+    scene.check().map_err(bad)?;
+    Ok(scene)
 }
 
 /// Read the per-particle dataset `/particles/<name>` as `f64`, flattened (N or N×D values).

@@ -235,6 +235,15 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     if solver == FlowSolverKind::Steady && re >= FlowSolverKind::STEADY_MAX_REYNOLDS {
         warn!("expected pore Reynolds number {re:.3} >= 1: the steady solver leaves inertia out; --solver lagrangian includes it");
     }
+    let written = ["", "-x", "-y", "-z"].into_iter().flat_map(|sfx| {
+        [
+            "flow.json".to_string(),
+            format!("history{sfx}.csv"),
+            format!("state{sfx}.h5"),
+            format!("flow{sfx}.vtu"),
+        ]
+    });
+    crate::io::refuse_overwriting_input(&s.scene, written.map(|name| s.output.join(name)))?;
     std::fs::create_dir_all(&s.output)
         .with_context(|| format!("cannot create output directory {}", s.output.display()))?;
     let many = axes.len() > 1;

@@ -81,6 +81,7 @@ pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
 }
 
 pub fn export(file: &Path, output: &Path) -> anyhow::Result<()> {
+    crate::io::refuse_overwriting_input(file, [output.to_path_buf()])?;
     let dim = read_scene_dim(file)?;
     match dim {
         2 => crate::io::vtk::write_scene_vtu(output, &read_scene::<2>(file)?),

@@ -57,6 +57,11 @@ struct Segmented {
 
 /// Run the stage and write the outputs.
 pub fn run(s: &MeshSettings) -> anyhow::Result<()> {
+    let input = match &s.input {
+        Input::Image { path, .. } | Input::Packing(path) => path,
+    };
+    let outputs = std::iter::once(s.output.clone()).chain(s.vtk.clone());
+    io::refuse_overwriting_input(input, outputs)?;
     let start = Instant::now();
     match &s.input {
         Input::Image { .. } => {

@@ -97,6 +97,17 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
     if let Some(w) = &kernel_warning {
         warn!("{w}");
     }
+    let written = [
+        "relperm.json",
+        "relperm.csv",
+        "state.h5",
+        "kr.svg",
+        "kr.png",
+        "recovery.svg",
+        "recovery.png",
+        "series.pvd",
+    ];
+    crate::io::refuse_overwriting_input(&s.scene, written.map(|name| s.output.join(name)))?;
     std::fs::create_dir_all(&s.output)
         .with_context(|| format!("cannot create output directory {}", s.output.display()))?;
     let start = Instant::now();
