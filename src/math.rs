@@ -11,20 +11,62 @@ pub type Real = f64;
 /// A point or displacement in `D` dimensions (m).
 pub type Vector<const D: usize> = SVector<Real, D>;
 
-/// Axis letter for messages and JSON (`x`, `y`, `z`).
-pub fn axis_name(axis: usize) -> char {
-    ['x', 'y', 'z'][axis]
+/// A coordinate axis, as users name it (`x`, `y`, `z`) and as arrays index it (0, 1, 2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Axis {
+    X,
+    Y,
+    Z,
 }
 
-/// Parse `x|y|z` into an axis index, checking it exists in `dim` dimensions.
-pub fn parse_axis(text: &str, dim: usize) -> Option<usize> {
-    let axis = match text.trim().to_ascii_lowercase().as_str() {
-        "x" | "0" => 0,
-        "y" | "1" => 1,
-        "z" | "2" => 2,
-        _ => return None,
-    };
-    (axis < dim).then_some(axis)
+impl Axis {
+    /// The axes in index order.
+    pub const ALL: [Axis; 3] = [Axis::X, Axis::Y, Axis::Z];
+
+    /// Parse `x|y|z` (or `0|1|2`, any case, surrounding blanks ignored).
+    pub fn parse(text: &str) -> Option<Axis> {
+        match text.trim().to_ascii_lowercase().as_str() {
+            "x" | "0" => Some(Axis::X),
+            "y" | "1" => Some(Axis::Y),
+            "z" | "2" => Some(Axis::Z),
+            _ => None,
+        }
+    }
+
+    /// Parse an axis that must exist in `dim` dimensions.
+    pub fn parse_in(text: &str, dim: usize) -> Option<Axis> {
+        Axis::parse(text).filter(|a| a.index() < dim)
+    }
+
+    /// Array index: 0, 1, 2.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Letter for messages and JSON.
+    pub fn name(self) -> char {
+        ['x', 'y', 'z'][self.index()]
+    }
+
+    /// The letters of the axes of `dim` dimensions, for messages: `x, y` or `x, y, z`.
+    pub fn names_in(dim: usize) -> &'static str {
+        if dim == 3 {
+            "x, y, z"
+        } else {
+            "x, y"
+        }
+    }
+}
+
+impl std::fmt::Display for Axis {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.name())
+    }
+}
+
+/// Axis letter of array index `axis` (0, 1, 2), for messages and JSON.
+pub fn axis_name(axis: usize) -> char {
+    Axis::ALL[axis].name()
 }
 
 /// Axis-aligned simulation box with per-axis periodicity.
@@ -116,7 +158,9 @@ mod tests {
         assert!((m[0] + 1.0).abs() < 1e-12 && (m[1] - 3.5).abs() < 1e-12);
         let w = d.wrap(Vector::<2>::new(-0.5, 7.0));
         assert!((w[0] - 9.5).abs() < 1e-12 && (w[1] - 7.0).abs() < 1e-12);
-        assert_eq!(parse_axis("z", 2), None);
-        assert_eq!(parse_axis("Y", 3), Some(1));
+        assert_eq!(Axis::parse_in("z", 2), None);
+        assert_eq!(Axis::parse_in(" Y", 3), Some(Axis::Y));
+        assert_eq!(Axis::parse("2").map(Axis::index), Some(2));
+        assert_eq!(Axis::parse("w"), None);
     }
 }

@@ -3,7 +3,7 @@
 
 use super::read_config;
 use crate::kernel::KernelKind;
-use crate::math::parse_axis;
+use crate::math::Axis;
 use crate::pipeline::mesh::{Input, Lateral, MeshSettings};
 use anyhow::{bail, Context};
 use clap::Args;
@@ -143,7 +143,11 @@ impl MeshArgs {
         if !(smoothing_ratio > 0.5 && smoothing_ratio <= 3.0) {
             bail!("--smoothing-ratio must lie in (0.5, 3], got {smoothing_ratio}");
         }
-        let flow_axis = a.flow_axis.clone().unwrap_or_else(|| "x".into());
+        let flow_axis = match a.flow_axis.as_deref() {
+            None => Axis::X,
+            Some(text) => Axis::parse(text)
+                .with_context(|| format!("--flow-axis must be x, y or z, got {text:?}"))?,
+        };
         let relax_tolerance = a.relax_tolerance.unwrap_or(2e-3);
         if !(relax_tolerance > 0.0 && relax_tolerance < 1.0) {
             bail!("--relax-tolerance must lie in (0, 1), got {relax_tolerance}");
@@ -192,16 +196,6 @@ impl MeshArgs {
             relax_tolerance: self.relax_tolerance.or(other.relax_tolerance),
         }
     }
-}
-
-/// Check a flow axis name against the dimension (used once the dimension is known).
-pub fn flow_axis_index(text: &str, dim: usize) -> anyhow::Result<usize> {
-    parse_axis(text, dim).with_context(|| {
-        format!(
-            "--flow-axis must be one of x, y{} for a {dim}D input, got {text:?}",
-            if dim == 3 { ", z" } else { "" }
-        )
-    })
 }
 
 fn parse_list(text: &str, flag: &str) -> anyhow::Result<Vec<usize>> {

@@ -6,7 +6,7 @@ mod mesh;
 mod relperm;
 
 pub use flow::FlowArgs;
-pub use mesh::{flow_axis_index, MeshArgs};
+pub use mesh::MeshArgs;
 pub use relperm::RelpermArgs;
 
 use clap::{Parser, Subcommand};

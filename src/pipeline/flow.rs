@@ -2,7 +2,7 @@
 
 use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
-use crate::math::{axis_name, parse_axis, Real, Vector};
+use crate::math::{axis_name, Axis, Real, Vector};
 use crate::mesh::drop_solid_beyond;
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
@@ -206,12 +206,14 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     let axes: Vec<usize> = match s.axis.as_deref() {
         None => vec![scene.flow_axis],
         Some("all") => (0..D).collect(),
-        Some(a) => vec![parse_axis(a, D).with_context(|| {
-            format!(
-                "--axis must be x, y{} or all for a {D}D scene, got {a:?}",
-                if D == 3 { ", z" } else { "" }
-            )
-        })?],
+        Some(a) => vec![Axis::parse_in(a, D)
+            .with_context(|| {
+                format!(
+                    "--axis must be {} or all for a {D}D scene, got {a:?}",
+                    Axis::names_in(D)
+                )
+            })?
+            .index()],
     };
     for &a in &axes {
         if !scene.domain.periodic[a] {

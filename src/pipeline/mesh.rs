@@ -3,7 +3,7 @@
 use crate::geometry::{edt, packing, smooth_grid, GridLevelSet, LevelSet, SceneGeometry};
 use crate::io::image::{read_image, ImageSource, RawDtype, RawImage};
 use crate::kernel::{Kernel, KernelKind};
-use crate::math::{axis_name, Domain, Real, Vector};
+use crate::math::{axis_name, Axis, Domain, Real, Vector};
 use crate::mesh::{build_scene, MeshParams, RelaxParams};
 use crate::solvers::flow::DEFAULT_PAIR_CUTOFF;
 use crate::{info, io};
@@ -38,7 +38,7 @@ pub struct MeshSettings {
     pub output: PathBuf,
     pub vtk: Option<PathBuf>,
     pub lateral: Lateral,
-    pub flow_axis: String,
+    pub flow_axis: Axis,
     pub buffer: Option<usize>,
     pub kernel: KernelKind,
     pub smoothing_ratio: Real,
@@ -207,7 +207,14 @@ fn layout<const D: usize>(
     periodic_lateral: [bool; D],
     default_buffer: usize,
 ) -> anyhow::Result<Layout<D>> {
-    let flow_axis = crate::cli::flow_axis_index(&s.flow_axis, D)?;
+    if s.flow_axis.index() >= D {
+        bail!(
+            "--flow-axis must be one of {} for a {D}D input, got \"{}\"",
+            Axis::names_in(D),
+            s.flow_axis
+        );
+    }
+    let flow_axis = s.flow_axis.index();
     let kernel = Kernel::new(s.kernel, s.smoothing_ratio * spacing, D);
     let buffer = s.buffer.unwrap_or(default_buffer);
     let mut periodic = periodic_lateral;
