@@ -7,8 +7,8 @@ use porekit::geometry::edt::{signed_distance, squared_distance_periodic};
 use porekit::geometry::primitives::Slit;
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Vector};
-use porekit::mesh::{build_scene, MeshParams, RelaxParams};
 use porekit::neighbors::NeighborList;
+use porekit::seeding::{build_scene, MeshParams, RelaxParams};
 use porekit::solvers::flow::{plan_run, FlowSolver, RunSpec};
 
 fn lattice(n: usize) -> (Vec<Vector<3>>, Domain<3>) {

@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example convergence -- OUT [CASE...]`
 //!
-//! Cases: `slit` (2D plane Poiseuille, built in-process through `mesh::build_scene`),
+//! Cases: `slit` (2D plane Poiseuille, built in-process through `seeding::build_scene`),
 //! `cylinders` (2D square array, c = 0.2) and `spheres` (3D simple-cubic array, c = 0.125);
 //! the arrays go through the user's path, a voxelised image meshed and run by the `porekit`
 //! binary (`$POREKIT_BIN`, or `$PORKEIT_BIN`, default `target/release/porekit`), as in
@@ -18,7 +18,7 @@ use porekit::geometry::primitives::Slit;
 use porekit::io::image::{write_png, write_tiff_stack, RawImage};
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Vector};
-use porekit::mesh::{build_scene, MeshParams, RelaxParams};
+use porekit::seeding::{build_scene, MeshParams, RelaxParams};
 use porekit::solvers::flow::{plan_run, FlowSolver, RunSpec};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -14,7 +14,7 @@
 use porekit::geometry::primitives::Slit;
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Real, Vector};
-use porekit::mesh::{build_scene, MeshParams, RelaxParams};
+use porekit::seeding::{build_scene, MeshParams, RelaxParams};
 use porekit::solvers::flow::{
     plan_run, FlowSolver, Interface, RunSpec, Sweeps, DEFAULT_PAIR_CUTOFF,
 };

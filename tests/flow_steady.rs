@@ -130,7 +130,7 @@ fn steady_k_is_independent_of_threads_and_initial_guess() {
     let path = mesh_periodic(dir.path(), "disks", &disk_image(48, 8, 5.0, 11));
     let mut scene = porekit::io::scene_file::read_scene::<2>(&path).unwrap();
     let support = scene.kernel.support_factor() * scene.smoothing_length;
-    porekit::mesh::drop_solid_beyond(&mut scene, support).unwrap();
+    porekit::seeding::drop_solid_beyond(&mut scene, support).unwrap();
     let (rho, mu, g) = (1000.0, 1e-3, 1e-2);
     let stop = Stop {
         tolerance: 1e-11,

@@ -145,7 +145,7 @@ impl porekit::geometry::LevelSet<2> for PiercedBlock {
 #[ignore = "validation"]
 fn capillary_imbibition_lucas_washburn() {
     use porekit::math::{Domain, Vector};
-    use porekit::mesh::{build_scene, MeshParams, RelaxParams};
+    use porekit::seeding::{build_scene, MeshParams, RelaxParams};
     let (length, height, b) = (320.0, 40.0, 8.0);
     let (x0, x1, yc) = (40.0, 280.0, 20.0);
     let domain = Domain::new(

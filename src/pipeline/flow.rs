@@ -3,10 +3,10 @@
 use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Axis, Real, Vector};
-use crate::mesh::drop_solid_beyond;
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
+use crate::seeding::drop_solid_beyond;
 use crate::solvers::flow::{expected_reynolds, plan_run, pore_length, FlowSolver, RunSpec, Sample};
 use crate::solvers::krylov::{Method, Stop};
 use crate::solvers::steady::{Progress, StokesSolution, StokesSystem};

@@ -4,7 +4,7 @@ use crate::geometry::{edt, packing, smooth_grid, GridLevelSet, LevelSet, SceneGe
 use crate::io::image::{read_image, ImageSource, RawDtype, RawImage};
 use crate::kernel::{Kernel, KernelKind};
 use crate::math::{axis_name, Axis, Domain, Real, Vector};
-use crate::mesh::{build_scene, MeshParams, RelaxParams};
+use crate::seeding::{build_scene, MeshParams, RelaxParams};
 use crate::solvers::flow::DEFAULT_PAIR_CUTOFF;
 use crate::{info, io};
 use anyhow::{bail, Context};

@@ -6,11 +6,11 @@ use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::vtk::{write_pvd, write_vtu};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Real};
-use crate::mesh::drop_solid_beyond;
 use crate::pipeline::flow::MILLIDARCY;
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
+use crate::seeding::drop_solid_beyond;
 use crate::solvers::flow::{plan_run, FlowSolver, RunSpec};
 use crate::solvers::relperm::{
     displacement_phases, kr_crossings, plan_two_phase, run_displacement, run_steady_state,

@@ -1030,8 +1030,8 @@ mod tests {
     use super::*;
     use crate::geometry::primitives::Slit;
     use crate::kernel::KernelKind;
-    use crate::mesh::{build_scene, MeshParams, RelaxParams};
     use crate::neighbors::naive_neighbors;
+    use crate::seeding::{build_scene, MeshParams, RelaxParams};
 
     /// The lists are rebuilt once some particle has moved half the skin from its place at the
     /// build: between rebuilds every pair within the kernel support is listed, also while

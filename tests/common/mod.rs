@@ -4,8 +4,8 @@
 use porekit::geometry::primitives::Slit;
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Real, Vector};
-use porekit::mesh::{build_scene, MeshParams, RelaxParams};
 use porekit::scene::Scene;
+use porekit::seeding::{build_scene, MeshParams, RelaxParams};
 
 /// 2D slit of aperture `b` along y (walls outside), periodic length `length` along x.
 pub fn slit_scene_2d(b: Real, dx: Real, length: Real, kernel: KernelKind, ratio: Real) -> Scene<2> {

@@ -15,6 +15,10 @@ use crate::neighbors::{CellList, NeighborError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+/// How far (in spacings) a relaxed particle is kept from the zero level set, on its own side:
+/// half a spacing, the surface lying midway between the fluid and solid lattices.
+const SURFACE_MARGIN: Real = 0.5;
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RelaxParams {
     /// Iteration cap.
@@ -68,11 +72,7 @@ pub fn relax<const D: usize>(
         });
     }
     let volume = dx.powi(D as i32);
-    let half = std::env::var("RELAX_BOUND")
-        .ok()
-        .map(|s| s.parse::<f64>().unwrap())
-        .unwrap_or(0.5)
-        * dx;
+    let half = SURFACE_MARGIN * dx;
     // Below one neighbour's worth of imbalance (1/h) the step shrinks with the residue, so a
     // (nearly) perfect lattice stays put instead of amplifying round-off.
     let a_floor = 1.0 / kernel.h;
@@ -106,7 +106,7 @@ pub fn relax<const D: usize>(
                 let old = pos[i];
                 let mut x = old + 0.5 * dt2 * a;
                 let phi = geometry.distance(&x);
-                // Fluid keeps phi >= dx/2, solid keeps phi <= -dx/2.
+                // Fluid keeps phi >= half, solid keeps phi <= -half.
                 let push = if i < n_fluid {
                     (half - phi).max(0.0)
                 } else {
