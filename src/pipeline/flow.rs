@@ -184,12 +184,7 @@ struct AxisResult {
 }
 
 pub fn run(s: &FlowSettings) -> anyhow::Result<()> {
-    let dim = read_scene_dim(&s.scene)?;
-    match dim {
-        2 => run_dim::<2>(s),
-        3 => run_dim::<3>(s),
-        d => bail!("{}: dim = {d}, expected 2 or 3", s.scene.display()),
-    }
+    crate::with_dim!(read_scene_dim(&s.scene)?, run_dim(s))
 }
 
 fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {

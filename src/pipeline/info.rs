@@ -3,7 +3,7 @@
 use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::math::axis_name;
 use crate::scene::Scene;
-use anyhow::{bail, Context};
+use anyhow::Context;
 use std::path::Path;
 
 /// Summary of a scene as JSON (also what `info --json` prints).
@@ -28,12 +28,7 @@ pub fn summary<const D: usize>(scene: &Scene<D>) -> serde_json::Value {
 }
 
 pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
-    let dim = read_scene_dim(file)?;
-    let value = match dim {
-        2 => summary(&read_scene::<2>(file)?),
-        3 => summary(&read_scene::<3>(file)?),
-        d => bail!("{}: dim = {d}, expected 2 or 3", file.display()),
-    };
+    let value = crate::with_dim!(read_scene_dim(file)?, summary_of_file(file))?;
     if json {
         println!("{}", serde_json::to_string_pretty(&value)?);
         return Ok(());
@@ -81,13 +76,17 @@ pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
 }
 
 pub fn export(file: &Path, output: &Path) -> anyhow::Result<()> {
-    let dim = read_scene_dim(file)?;
-    match dim {
-        2 => crate::io::vtk::write_scene_vtu(output, &read_scene::<2>(file)?),
-        3 => crate::io::vtk::write_scene_vtu(output, &read_scene::<3>(file)?),
-        d => bail!("{}: dim = {d}, expected 2 or 3", file.display()),
-    }
-    .with_context(|| format!("exporting {}", file.display()))?;
+    crate::with_dim!(read_scene_dim(file)?, export_dim(file, output))?;
     crate::info!("wrote {}", output.display());
     Ok(())
+}
+
+fn summary_of_file<const D: usize>(file: &Path) -> anyhow::Result<serde_json::Value> {
+    Ok(summary(&read_scene::<D>(file)?))
+}
+
+fn export_dim<const D: usize>(file: &Path, output: &Path) -> anyhow::Result<()> {
+    let scene = read_scene::<D>(file)?;
+    crate::io::vtk::write_scene_vtu(output, &scene)
+        .with_context(|| format!("exporting {}", file.display()))
 }

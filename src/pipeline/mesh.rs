@@ -61,24 +61,13 @@ pub fn run(s: &MeshSettings) -> anyhow::Result<()> {
     match &s.input {
         Input::Image { .. } => {
             let (seg, read_s) = read_segmented(s)?;
-            match seg.dims.len() {
-                2 => mesh_image::<2>(s, &seg, read_s, start),
-                3 => mesh_image::<3>(s, &seg, read_s, start),
-                d => bail!("image has {d} dimensions; 2 or 3 expected"),
-            }
+            crate::with_dim!(seg.dims.len(), mesh_image(s, &seg, read_s, start))
         }
         Input::Packing(file) => {
             let text = std::fs::read_to_string(file)
                 .with_context(|| format!("cannot read packing file {}", file.display()))?;
             let spec = packing::parse_packing(&text, file)?;
-            match spec.dim {
-                2 => mesh_packing::<2>(s, &spec, file, &text, start),
-                3 => mesh_packing::<3>(s, &spec, file, &text, start),
-                d => bail!(
-                    "packing file {}: dim must be 2 or 3, got {d}",
-                    file.display()
-                ),
-            }
+            crate::with_dim!(spec.dim, mesh_packing(s, &spec, file, &text, start))
         }
     }
 }

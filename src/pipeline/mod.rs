@@ -25,7 +25,9 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
     }
 }
 
-/// Run `f` with the dimension `dim` as a const generic.
+/// Call `f::<2>(args)` or `f::<3>(args)` for a dimension known only at run time: the one place
+/// where the dimension read from an input becomes a const generic. Inputs check their
+/// dimension when read, so the last arm is a guard, not a message users see.
 #[macro_export]
 macro_rules! with_dim {
     ($dim:expr, $f:ident ( $($arg:expr),* )) => {

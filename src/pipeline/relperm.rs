@@ -66,11 +66,7 @@ pub struct RelpermSettings {
 }
 
 pub fn run(s: &RelpermSettings) -> anyhow::Result<()> {
-    match read_scene_dim(&s.scene)? {
-        2 => run_dim::<2>(s),
-        3 => run_dim::<3>(s),
-        d => bail!("{}: dim = {d}, expected 2 or 3", s.scene.display()),
-    }
+    crate::with_dim!(read_scene_dim(&s.scene)?, run_dim(s))
 }
 
 fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
