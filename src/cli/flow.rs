@@ -1,6 +1,6 @@
 //! `porekit flow` arguments. Every flag has a config-file key of the same name.
 
-use super::{positive, read_config};
+use super::{flags_over_config, positive};
 use crate::pipeline::flow::{FlowSettings, SteadySpec};
 use crate::solvers::flow::{DensityMethod, RunSpec, Sweeps};
 use crate::solvers::FlowSolverKind;
@@ -81,10 +81,7 @@ pub struct FlowArgs {
 
 impl FlowArgs {
     pub fn resolve(&self) -> anyhow::Result<FlowSettings> {
-        let mut a = self.clone();
-        if let Some(file) = read_config::<FlowArgs>(self.config.as_deref())? {
-            a = a.or(file);
-        }
+        let a = flags_over_config(self, self.config.as_deref())?;
         let output = a
             .output
             .clone()
@@ -157,7 +154,7 @@ impl FlowArgs {
             spec.shifting = b;
         }
         Ok(FlowSettings {
-            scene: a.scene.clone(),
+            scene: self.scene.clone(),
             output,
             axis: a.axis.clone(),
             spec,
@@ -165,29 +162,5 @@ impl FlowArgs {
             steady,
             vtk: a.vtk,
         })
-    }
-
-    fn or(self, o: FlowArgs) -> FlowArgs {
-        FlowArgs {
-            scene: self.scene,
-            output: self.output.or(o.output),
-            axis: self.axis.or(o.axis),
-            config: self.config,
-            solver: self.solver.or(o.solver),
-            tolerance: self.tolerance.or(o.tolerance),
-            max_steps: self.max_steps.or(o.max_steps),
-            max_iterations: self.max_iterations.or(o.max_iterations),
-            restart: self.restart.or(o.restart),
-            density: self.density.or(o.density),
-            viscosity: self.viscosity.or(o.viscosity),
-            acceleration: self.acceleration.or(o.acceleration),
-            reynolds: self.reynolds.or(o.reynolds),
-            sound_speed: self.sound_speed.or(o.sound_speed),
-            background_pressure: self.background_pressure.or(o.background_pressure),
-            density_method: self.density_method.or(o.density_method),
-            sweeps: self.sweeps.or(o.sweeps),
-            shifting: self.shifting.or(o.shifting),
-            vtk: self.vtk || o.vtk,
-        }
     }
 }

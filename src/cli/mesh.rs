@@ -1,7 +1,7 @@
 //! `porekit mesh` arguments. Every flag has a config-file key of the same name
 //! (`--voxel-size` <-> `voxel-size = ...`); flags override the file.
 
-use super::read_config;
+use super::flags_over_config;
 use crate::kernel::KernelKind;
 use crate::math::Axis;
 use crate::pipeline::mesh::{Input, Lateral, MeshSettings};
@@ -80,10 +80,7 @@ pub struct MeshArgs {
 impl MeshArgs {
     /// Merge the config file (if any) under the flags and validate into settings.
     pub fn resolve(&self) -> anyhow::Result<MeshSettings> {
-        let mut a = self.clone();
-        if let Some(file) = read_config::<MeshArgs>(self.config.as_deref())? {
-            a = a.or(file);
-        }
+        let a = flags_over_config(self, self.config.as_deref())?;
         let output = a
             .output
             .clone()
@@ -167,35 +164,6 @@ impl MeshArgs {
             source: toml::to_string(&a).unwrap_or_default(),
         })
     }
-
-    /// Fill every unset field from `other`.
-    fn or(self, other: MeshArgs) -> MeshArgs {
-        MeshArgs {
-            image: self.image.or(other.image),
-            packing: self.packing.or(other.packing),
-            config: self.config,
-            output: self.output.or(other.output),
-            vtk: self.vtk.or(other.vtk),
-            voxel_size: self.voxel_size.or(other.voxel_size),
-            solid_value: if self.solid_value.is_empty() {
-                other.solid_value
-            } else {
-                self.solid_value
-            },
-            crop: self.crop.or(other.crop),
-            dims: self.dims.or(other.dims),
-            dtype: self.dtype.or(other.dtype),
-            particles_per_voxel: self.particles_per_voxel.or(other.particles_per_voxel),
-            lateral: self.lateral.or(other.lateral),
-            flow_axis: self.flow_axis.or(other.flow_axis),
-            buffer: self.buffer.or(other.buffer),
-            kernel: self.kernel.or(other.kernel),
-            smoothing_ratio: self.smoothing_ratio.or(other.smoothing_ratio),
-            smooth: self.smooth.or(other.smooth),
-            relax_iterations: self.relax_iterations.or(other.relax_iterations),
-            relax_tolerance: self.relax_tolerance.or(other.relax_tolerance),
-        }
-    }
 }
 
 fn parse_list(text: &str, flag: &str) -> anyhow::Result<Vec<usize>> {
@@ -260,7 +228,7 @@ mod tests {
         };
         let file: MeshArgs =
             toml::from_str("voxel-size = 1.0\nimage = \"a.png\"\noutput = \"o.h5\"").unwrap();
-        let merged = flags.or(file);
+        let merged = super::super::merge(&flags, &file).unwrap();
         assert_eq!(merged.voxel_size, Some(2.0));
         assert_eq!(merged.image.as_deref(), Some(std::path::Path::new("a.png")));
         assert!(toml::from_str::<MeshArgs>("voxel-sise = 1.0").is_err());

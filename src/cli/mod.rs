@@ -72,16 +72,52 @@ pub struct RelpermCommand {
     pub args: RelpermArgs,
 }
 
-/// The settings of a TOML config file (`--config`), if one is given; every key is a flag name.
-fn read_config<T: serde::de::DeserializeOwned>(
-    cfg: Option<&std::path::Path>,
-) -> anyhow::Result<Option<T>> {
+/// The flags with every one not given on the command line taken from the TOML config file
+/// `cfg` (`--config`), if there is one; every config key is a flag name.
+///
+/// The merge goes key by key over the serialised settings, so it serves every subcommand's
+/// arguments: a flag counts as given unless it holds what clap leaves for an absent flag
+/// (`None`, `false`, an empty list). Fields the config cannot set (`#[serde(skip)]`, such as
+/// `config` itself) come back at their default; the caller keeps its own.
+fn flags_over_config<T>(flags: &T, cfg: Option<&std::path::Path>) -> anyhow::Result<T>
+where
+    T: Clone + serde::Serialize + serde::de::DeserializeOwned,
+{
     use anyhow::Context;
-    let Some(cfg) = cfg else { return Ok(None) };
+    let Some(cfg) = cfg else {
+        return Ok(flags.clone());
+    };
     let text = std::fs::read_to_string(cfg)
         .with_context(|| format!("cannot read config file {}", cfg.display()))?;
-    let file = toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
-    Ok(Some(file))
+    let file: T =
+        toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
+    merge(flags, &file)
+}
+
+/// `flags` over `file`, key by key (see [`flags_over_config`]).
+fn merge<T>(flags: &T, file: &T) -> anyhow::Result<T>
+where
+    T: serde::Serialize + serde::de::DeserializeOwned,
+{
+    // TOML rather than JSON values: they keep non-finite numbers (a flag's NaN must reach the
+    // validation, not turn into an absent value), and they leave `None` out.
+    use toml::Value;
+    let (Value::Table(mut merged), Value::Table(file)) =
+        (Value::try_from(flags)?, Value::try_from(file)?)
+    else {
+        anyhow::bail!("command-line arguments must serialise to a table of keys");
+    };
+    for (key, from_file) in file {
+        let given = match merged.get(&key) {
+            None | Some(Value::Boolean(false)) => false,
+            Some(Value::Array(list)) => !list.is_empty(),
+            Some(_) => true,
+        };
+        if !given {
+            merged.insert(key, from_file);
+        }
+    }
+    Ok(Value::Table(merged).try_into()?)
 }
 
 /// `value` when it is absent or a positive finite number; otherwise an error naming `--flag`.

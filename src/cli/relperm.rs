@@ -1,6 +1,6 @@
 //! `porekit relperm` arguments. Every flag has a config-file key of the same name.
 
-use super::{positive, read_config};
+use super::{flags_over_config, positive};
 use crate::pipeline::relperm::{Process, RelpermSettings};
 use crate::solvers::flow::DEFAULT_PAIR_CUTOFF;
 use crate::solvers::relperm::Fluid;
@@ -76,10 +76,7 @@ pub struct RelpermArgs {
 
 impl RelpermArgs {
     pub fn resolve(&self) -> anyhow::Result<RelpermSettings> {
-        let mut a = self.clone();
-        if let Some(file) = read_config::<RelpermArgs>(self.config.as_deref())? {
-            a = a.or(file);
-        }
+        let a = flags_over_config(self, self.config.as_deref())?;
         let output = a
             .output
             .clone()
@@ -149,7 +146,7 @@ impl RelpermArgs {
             bail!("--pair-cutoff must be at least 2 spacings, got {pair_cutoff}");
         }
         Ok(RelpermSettings {
-            scene: a.scene.clone(),
+            scene: self.scene.clone(),
             output,
             process,
             wetting: Fluid {
@@ -171,28 +168,5 @@ impl RelpermArgs {
             pair_cutoff,
             vtk: a.vtk,
         })
-    }
-
-    fn or(self, o: RelpermArgs) -> RelpermArgs {
-        RelpermArgs {
-            scene: self.scene,
-            output: self.output.or(o.output),
-            process: self.process.or(o.process),
-            contact_angle: self.contact_angle.or(o.contact_angle),
-            saturations: self.saturations.or(o.saturations),
-            config: self.config,
-            sigma: self.sigma.or(o.sigma),
-            wetting_density: self.wetting_density.or(o.wetting_density),
-            wetting_viscosity: self.wetting_viscosity.or(o.wetting_viscosity),
-            nonwetting_density: self.nonwetting_density.or(o.nonwetting_density),
-            nonwetting_viscosity: self.nonwetting_viscosity.or(o.nonwetting_viscosity),
-            acceleration: self.acceleration.or(o.acceleration),
-            capillary_number: self.capillary_number.or(o.capillary_number),
-            permeability: self.permeability.or(o.permeability),
-            tolerance: self.tolerance.or(o.tolerance),
-            max_steps: self.max_steps.or(o.max_steps),
-            pair_cutoff: self.pair_cutoff.or(o.pair_cutoff),
-            vtk: self.vtk || o.vtk,
-        }
     }
 }
