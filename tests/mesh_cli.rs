@@ -998,70 +998,69 @@ fn isolated_pocket_beside_a_channel_is_removed() {
 // ------------------------------------------------------------------------------------------
 // 3. Bad input
 
-/// Run mesh with `args` + `-o DIR/scene.h5` and check it fails as bad input naming `needles`.
-fn mesh_bad(dir: &Path, args: &[&str], needles: &[&str]) {
-    let out = dir.join("scene.h5");
-    let mut all = args.to_vec();
-    all.extend_from_slice(&["-o", s(&out)]);
-    let o = mesh(&all);
-    assert_bad(&o, needles, &[&out]);
+/// One bad `porekit mesh` input: the file the case writes, the arguments (`{input}` stands for
+/// the file's path; `-o DIR/scene.h5` is added) and what the message must name.
+struct BadCase {
+    name: &'static str,
+    file: &'static str,
+    /// Writes the input file; `None` leaves it missing.
+    write: Option<fn(&Path)>,
+    args: &'static [&'static str],
+    needles: &'static [&'static str],
 }
 
-#[test]
-fn bad_missing_image_file() {
-    let dir = tempfile::tempdir().unwrap();
-    let png = dir.path().join("missing.png");
-    mesh_bad(
-        dir.path(),
-        &["--image", s(&png), "--voxel-size", VOXEL_ARG],
-        &["missing.png"],
-    );
+/// Image input with the test voxel size.
+const IMAGE: &[&str] = &["--image", "{input}", "--voxel-size", VOXEL_ARG];
+
+fn write_disks(p: &Path) {
+    write_png(p, &disks_2d()).unwrap();
 }
 
-#[test]
-fn bad_truncated_png() {
-    let dir = tempfile::tempdir().unwrap();
-    let good = dir.path().join("good.png");
-    // Noise, so that the compressed stream is long enough to cut in half.
-    let img = image2d(40, 40, |x, y| ((x * 37 + y * 101 + x * y * 7) % 256) as u16);
-    write_png(&good, &img).unwrap();
-    let bytes = std::fs::read(&good).unwrap();
-    let bad = dir.path().join("truncated.png");
-    std::fs::write(&bad, &bytes[..bytes.len() / 2]).unwrap();
-    mesh_bad(
-        dir.path(),
-        &["--image", s(&bad), "--voxel-size", VOXEL_ARG],
-        &["truncated.png"],
-    );
+fn write_packing_with(p: &Path, from: &str, to: &str) {
+    let text = grain_pack_2d_text();
+    assert!(text.contains(from), "the sample packing lacks {from:?}");
+    std::fs::write(p, text.replacen(from, to, 1)).unwrap();
 }
 
-#[test]
-fn bad_garbage_png() {
-    let dir = tempfile::tempdir().unwrap();
-    let bad = dir.path().join("garbage.png");
-    std::fs::write(
-        &bad,
-        b"this is not a PNG file at all, just some text\n".repeat(10),
-    )
-    .unwrap();
-    mesh_bad(
-        dir.path(),
-        &["--image", s(&bad), "--voxel-size", VOXEL_ARG],
-        &["garbage.png"],
-    );
-}
-
-#[test]
-fn bad_raw_size_mismatch() {
-    let dir = tempfile::tempdir().unwrap();
-    let raw = dir.path().join("short.raw");
-    std::fs::write(&raw, vec![0u8; 300]).unwrap();
-    // 10 × 10 × 2 u16 needs 400 bytes.
-    mesh_bad(
-        dir.path(),
-        &[
+const BAD_CASES: &[BadCase] = &[
+    BadCase {
+        name: "missing image file",
+        file: "missing.png",
+        write: None,
+        args: IMAGE,
+        needles: &["missing.png"],
+    },
+    BadCase {
+        name: "truncated PNG",
+        file: "truncated.png",
+        write: Some(|p| {
+            // Noise, so that the compressed stream is long enough to cut in half.
+            let img = image2d(40, 40, |x, y| ((x * 37 + y * 101 + x * y * 7) % 256) as u16);
+            write_png(p, &img).unwrap();
+            let bytes = std::fs::read(p).unwrap();
+            std::fs::write(p, &bytes[..bytes.len() / 2]).unwrap();
+        }),
+        args: IMAGE,
+        needles: &["truncated.png"],
+    },
+    BadCase {
+        name: "text named .png",
+        file: "garbage.png",
+        write: Some(|p| {
+            let text = b"this is not a PNG file at all, just some text\n".repeat(10);
+            std::fs::write(p, text).unwrap();
+        }),
+        args: IMAGE,
+        needles: &["garbage.png"],
+    },
+    BadCase {
+        // 10 × 10 × 2 u16 needs 400 bytes.
+        name: "raw file shorter than its dimensions",
+        file: "short.raw",
+        write: Some(|p| std::fs::write(p, vec![0u8; 300]).unwrap()),
+        args: &[
             "--image",
-            s(&raw),
+            "{input}",
             "--voxel-size",
             VOXEL_ARG,
             "--dims",
@@ -1069,148 +1068,137 @@ fn bad_raw_size_mismatch() {
             "--dtype",
             "u16",
         ],
-        &["short.raw", "300 bytes", "400 bytes"],
-    );
-}
-
-#[test]
-fn bad_missing_voxel_size() {
-    let dir = tempfile::tempdir().unwrap();
-    let png = dir.path().join("disks.png");
-    write_png(&png, &disks_2d()).unwrap();
-    mesh_bad(dir.path(), &["--image", s(&png)], &["--voxel-size"]);
-}
-
-#[test]
-fn bad_all_solid() {
-    let dir = tempfile::tempdir().unwrap();
-    let png = dir.path().join("all_solid.png");
-    write_png(&png, &image2d(20, 20, |_, _| SOLID)).unwrap();
-    mesh_bad(
-        dir.path(),
-        &["--image", s(&png), "--voxel-size", VOXEL_ARG],
-        &["all_solid.png", "no pore"],
-    );
-}
-
-#[test]
-fn bad_all_pore() {
-    let dir = tempfile::tempdir().unwrap();
-    let png = dir.path().join("all_pore.png");
-    write_png(&png, &image2d(20, 20, |_, _| PORE)).unwrap();
-    mesh_bad(
-        dir.path(),
-        &["--image", s(&png), "--voxel-size", VOXEL_ARG],
-        &["all_pore.png", "no solid"],
-    );
-}
-
-#[test]
-fn bad_solid_value_absent() {
-    let dir = tempfile::tempdir().unwrap();
-    let png = dir.path().join("disks.png");
-    write_png(&png, &disks_2d()).unwrap();
-    mesh_bad(
-        dir.path(),
-        &[
+        needles: &["short.raw", "300 bytes", "400 bytes"],
+    },
+    BadCase {
+        name: "image without a voxel size",
+        file: "disks.png",
+        write: Some(write_disks),
+        args: &["--image", "{input}"],
+        needles: &["--voxel-size"],
+    },
+    BadCase {
+        name: "all solid",
+        file: "all_solid.png",
+        write: Some(|p| write_png(p, &image2d(20, 20, |_, _| SOLID)).unwrap()),
+        args: IMAGE,
+        needles: &["all_solid.png", "no pore"],
+    },
+    BadCase {
+        name: "all pore",
+        file: "all_pore.png",
+        write: Some(|p| write_png(p, &image2d(20, 20, |_, _| PORE)).unwrap()),
+        args: IMAGE,
+        needles: &["all_pore.png", "no solid"],
+    },
+    BadCase {
+        name: "solid value absent from the image",
+        file: "disks.png",
+        write: Some(write_disks),
+        args: &[
             "--image",
-            s(&png),
+            "{input}",
             "--voxel-size",
             VOXEL_ARG,
             "--solid-value",
             "7",
         ],
-        &["disks.png", "--solid-value 7"],
-    );
-}
-
-#[test]
-fn bad_crop_outside_image() {
-    let dir = tempfile::tempdir().unwrap();
-    let png = dir.path().join("channel.png");
-    write_png(&png, &channel_2d(20, 20, 8, 12)).unwrap();
-    mesh_bad(
-        dir.path(),
-        &[
+        needles: &["disks.png", "--solid-value 7"],
+    },
+    BadCase {
+        name: "crop outside the image",
+        file: "channel.png",
+        write: Some(|p| write_png(p, &channel_2d(20, 20, 8, 12)).unwrap()),
+        args: &[
             "--image",
-            s(&png),
+            "{input}",
             "--voxel-size",
             VOXEL_ARG,
             "--crop",
             "0:100,0:5",
         ],
-        &["channel.png", "--crop 0:100"],
-    );
-}
-
-#[test]
-fn bad_packing_unknown_key() {
-    let dir = tempfile::tempdir().unwrap();
-    let toml = dir.path().join("unknown_key.toml");
-    std::fs::write(
-        &toml,
-        format!("temperature = 300\n{}", grain_pack_2d_text()),
-    )
-    .unwrap();
-    mesh_bad(
-        dir.path(),
-        &["--packing", s(&toml)],
-        &["unknown_key.toml", "temperature"],
-    );
-}
-
-#[test]
-fn bad_packing_negative_radius() {
-    let dir = tempfile::tempdir().unwrap();
-    let toml = dir.path().join("negative.toml");
-    let text = grain_pack_2d_text();
-    assert!(text.contains("radius_mean = 2.36"));
-    std::fs::write(
-        &toml,
-        text.replace("radius_mean = 2.36", "radius_mean = -1"),
-    )
-    .unwrap();
-    mesh_bad(
-        dir.path(),
-        &["--packing", s(&toml)],
-        &["negative.toml", "grains.radius_mean", "= -1"],
-    );
-}
-
-#[test]
-fn bad_packing_unreachable_porosity() {
-    let dir = tempfile::tempdir().unwrap();
-    let toml = dir.path().join("dense.toml");
-    std::fs::write(
-        &toml,
-        "dim = 3\nsize = [16.0, 16.0, 16.0]\nspacing = 0.5\n[grains]\narrangement = \"random\"\n\
-         porosity = 0.2\nradius_mean = 3.0\nseed = 7\n",
-    )
-    .unwrap();
-    mesh_bad(
-        dir.path(),
-        &["--packing", s(&toml)],
-        &["dense.toml", "grains.porosity = 0.2"],
-    );
-}
-
-#[test]
-fn bad_flow_axis_z_in_2d() {
-    let dir = tempfile::tempdir().unwrap();
-    let png = dir.path().join("disks.png");
-    write_png(&png, &disks_2d()).unwrap();
-    mesh_bad(
-        dir.path(),
-        &[
+        needles: &["channel.png", "--crop 0:100"],
+    },
+    BadCase {
+        name: "flow axis z of a 2D image",
+        file: "disks.png",
+        write: Some(write_disks),
+        args: &[
             "--image",
-            s(&png),
+            "{input}",
             "--voxel-size",
             VOXEL_ARG,
             "--flow-axis",
             "z",
         ],
-        &["--flow-axis", "\"z\""],
-    );
+        needles: &["--flow-axis", "\"z\""],
+    },
+    BadCase {
+        name: "flow axis that is no axis",
+        file: "disks.png",
+        write: Some(write_disks),
+        args: &[
+            "--image",
+            "{input}",
+            "--voxel-size",
+            VOXEL_ARG,
+            "--flow-axis",
+            "w",
+        ],
+        needles: &["--flow-axis", "\"w\""],
+    },
+    BadCase {
+        name: "packing with an unknown key",
+        file: "unknown_key.toml",
+        write: Some(|p| {
+            std::fs::write(p, format!("temperature = 300\n{}", grain_pack_2d_text())).unwrap()
+        }),
+        args: &["--packing", "{input}"],
+        needles: &["unknown_key.toml", "temperature"],
+    },
+    BadCase {
+        name: "packing with a negative radius",
+        file: "negative.toml",
+        write: Some(|p| write_packing_with(p, "radius_mean = 2.36", "radius_mean = -1")),
+        args: &["--packing", "{input}"],
+        needles: &["negative.toml", "grains.radius_mean", "= -1"],
+    },
+    BadCase {
+        name: "packing denser than random addition reaches",
+        file: "dense.toml",
+        write: Some(|p| {
+            std::fs::write(
+                p,
+                "dim = 3\nsize = [16.0, 16.0, 16.0]\nspacing = 0.5\n[grains]\n\
+                 arrangement = \"random\"\nporosity = 0.2\nradius_mean = 3.0\nseed = 7\n",
+            )
+            .unwrap()
+        }),
+        args: &["--packing", "{input}"],
+        needles: &["dense.toml", "grains.porosity = 0.2"],
+    },
+];
+
+/// Every bad input exits 1 with a message naming the file, flag or field and the value, and
+/// writes no scene.
+#[test]
+fn bad_mesh_inputs() {
+    for case in BAD_CASES {
+        let dir = tempfile::tempdir().unwrap();
+        let input = dir.path().join(case.file);
+        if let Some(write) = case.write {
+            write(&input);
+        }
+        let out = dir.path().join("scene.h5");
+        let mut args: Vec<&str> = case
+            .args
+            .iter()
+            .map(|&a| if a == "{input}" { s(&input) } else { a })
+            .collect();
+        args.extend_from_slice(&["-o", s(&out)]);
+        eprintln!("case: {}", case.name);
+        assert_bad(&mesh(&args), case.needles, &[&out]);
+    }
 }
 
 #[test]

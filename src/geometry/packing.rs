@@ -1189,34 +1189,41 @@ seed = 1
 
     #[test]
     fn parse_errors_name_field_and_value() {
-        let e = parse_err(&GRAIN_PACK_2D.replace("seed = 1", "seed = 1\nradius_mea = 2.0"));
-        assert!(
-            e.contains("radius_mea") && e.contains("grain_pack_2d.toml"),
-            "{e}"
-        );
-        let e = parse_err(&GRAIN_PACK_2D.replace("radius_min = 1.18", "radius_min = -1.18"));
-        assert!(
-            e.contains("radius_min") && e.contains("-1.18") && e.contains("grain_pack_2d.toml"),
-            "{e}"
-        );
-        let e = parse_err(&GRAIN_PACK_2D.replace("porosity = 0.62", "porosity = 1.5"));
-        assert!(e.contains("porosity") && e.contains("1.5"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("dim = 2 ", "dim = 4 "));
-        assert!(e.contains("dim") && e.contains('4'), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("dim = 2 ", "dim = 3 "));
-        assert!(e.contains("size") && e.contains("96"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("\"random\"", "\"fcc\""));
-        assert!(e.contains("arrangement") && e.contains("fcc"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("\"random\"", "\"triangular\""));
-        assert!(e.contains("arrangement") && e.contains("triangular"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("radius_max = 3.54", "radius_max = 2.0"));
-        assert!(e.contains("radius_max") && e.contains('2'), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("spacing = 0.5 ", "spacing = 40.0 "));
-        assert!(e.contains("spacing") && e.contains("40"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("[true, true]", "[true]"));
-        assert!(e.contains("periodic"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("porosity = 0.62", "porosity = nan"));
-        assert!(e.contains("porosity") && e.contains("NaN"), "{e}");
+        // (text of the sample packing, what replaces it, what the message must name)
+        let cases: &[(&str, &str, &[&str])] = &[
+            (
+                "seed = 1",
+                "seed = 1\nradius_mea = 2.0",
+                &["radius_mea", "grain_pack_2d.toml"],
+            ),
+            (
+                "radius_min = 1.18",
+                "radius_min = -1.18",
+                &["radius_min", "-1.18", "grain_pack_2d.toml"],
+            ),
+            ("porosity = 0.62", "porosity = 1.5", &["porosity", "1.5"]),
+            ("dim = 2 ", "dim = 4 ", &["dim", "4"]),
+            ("dim = 2 ", "dim = 3 ", &["size", "96"]),
+            ("\"random\"", "\"fcc\"", &["arrangement", "fcc"]),
+            (
+                "\"random\"",
+                "\"triangular\"",
+                &["arrangement", "triangular"],
+            ),
+            (
+                "radius_max = 3.54",
+                "radius_max = 2.0",
+                &["radius_max", "2"],
+            ),
+            ("spacing = 0.5 ", "spacing = 40.0 ", &["spacing", "40"]),
+            ("[true, true]", "[true]", &["periodic"]),
+            ("porosity = 0.62", "porosity = nan", &["porosity", "NaN"]),
+        ];
+        for (from, to, needles) in cases {
+            assert!(GRAIN_PACK_2D.contains(from), "the sample lacks {from:?}");
+            let e = parse_err(&GRAIN_PACK_2D.replace(from, to));
+            assert!(needles.iter().all(|n| e.contains(n)), "{to:?}: {e}");
+        }
         let e = parse_err("dim = 2\nsize = [1.0, 1.0]\nspacing = 0.1\nextra = 3\n[grains]\narrangement = \"square\"\nporosity = 0.5\n");
         assert!(e.contains("extra"), "{e}");
     }
