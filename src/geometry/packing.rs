@@ -72,6 +72,17 @@ pub enum GeometryError {
     },
 }
 
+impl GeometryError {
+    fn invalid(file: &Path, field: &str, value: String, reason: String) -> Self {
+        GeometryError::InvalidField {
+            file: file.to_path_buf(),
+            field: field.to_string(),
+            value,
+            reason,
+        }
+    }
+}
+
 /// Grain arrangement.
 #[derive(Deserialize, Serialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
@@ -220,12 +231,7 @@ impl PackingSpec {
 
     /// Check every field; `file` is only used in messages.
     pub fn validate(&self, file: &Path) -> Result<(), GeometryError> {
-        let bad = |field: &str, value: String, reason: String| GeometryError::InvalidField {
-            file: file.to_path_buf(),
-            field: field.to_string(),
-            value,
-            reason,
-        };
+        let bad = |field: &str, value, reason| GeometryError::invalid(file, field, value, reason);
         if self.dim != 2 && self.dim != 3 {
             return Err(bad("dim", self.dim.to_string(), "must be 2 or 3".into()));
         }
@@ -290,12 +296,7 @@ impl PackingSpec {
     }
 
     fn validate_random(&self, file: &Path) -> Result<(), GeometryError> {
-        let bad = |field: &str, value: String, reason: String| GeometryError::InvalidField {
-            file: file.to_path_buf(),
-            field: field.to_string(),
-            value,
-            reason,
-        };
+        let bad = |field: &str, value, reason| GeometryError::invalid(file, field, value, reason);
         let g = &self.grains;
         if let Some(c) = &g.cells {
             return Err(bad(
@@ -363,12 +364,7 @@ impl PackingSpec {
     }
 
     fn validate_regular(&self, file: &Path) -> Result<(), GeometryError> {
-        let bad = |field: &str, value: String, reason: String| GeometryError::InvalidField {
-            file: file.to_path_buf(),
-            field: field.to_string(),
-            value,
-            reason,
-        };
+        let bad = |field: &str, value, reason| GeometryError::invalid(file, field, value, reason);
         let g = &self.grains;
         let arr = g.arrangement;
         for (field, present) in [
@@ -587,12 +583,12 @@ pub fn generate<const D: usize>(
 ) -> Result<Packing<D>, GeometryError> {
     spec.validate(file)?;
     if spec.dim != D {
-        return Err(GeometryError::InvalidField {
-            file: file.to_path_buf(),
-            field: "dim".into(),
-            value: spec.dim.to_string(),
-            reason: format!("a {D}D packing was requested"),
-        });
+        return Err(GeometryError::invalid(
+            file,
+            "dim",
+            spec.dim.to_string(),
+            format!("a {D}D packing was requested"),
+        ));
     }
     let periodic_axes = spec.periodic_axes();
     let domain = Domain::new(
@@ -750,16 +746,16 @@ fn random_packing<const D: usize>(
                 let solid: f64 = grains.iter().map(|g| ball_volume(D, g.radius)).sum();
                 let porosity = 1.0 - solid / domain.volume();
                 if grains.is_empty() || (porosity - g.porosity).abs() > POROSITY_TOLERANCE {
-                    return Err(GeometryError::InvalidField {
-                        file: file.to_path_buf(),
-                        field: "grains.radius_min".into(),
-                        value: law.min.to_string(),
-                        reason: format!(
+                    return Err(GeometryError::invalid(
+                        file,
+                        "grains.radius_min",
+                        law.min.to_string(),
+                        format!(
                             "one grain of this radius changes the porosity by more than {POROSITY_TOLERANCE} \
                              in this domain, so grains.porosity = {} cannot be matched; enlarge size",
                             g.porosity
                         ),
-                    });
+                    ));
                 }
                 return Ok(Packing::build(domain, grains, spec.spacing, porosity, gap));
             }
