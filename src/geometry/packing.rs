@@ -72,6 +72,17 @@ pub enum GeometryError {
     },
 }
 
+impl GeometryError {
+    fn invalid(file: &Path, field: &str, value: String, reason: String) -> Self {
+        GeometryError::InvalidField {
+            file: file.to_path_buf(),
+            field: field.to_string(),
+            value,
+            reason,
+        }
+    }
+}
+
 /// Grain arrangement.
 #[derive(Deserialize, Serialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
@@ -220,12 +231,7 @@ impl PackingSpec {
 
     /// Check every field; `file` is only used in messages.
     pub fn validate(&self, file: &Path) -> Result<(), GeometryError> {
-        let bad = |field: &str, value: String, reason: String| GeometryError::InvalidField {
-            file: file.to_path_buf(),
-            field: field.to_string(),
-            value,
-            reason,
-        };
+        let bad = |field: &str, value, reason| GeometryError::invalid(file, field, value, reason);
         if self.dim != 2 && self.dim != 3 {
             return Err(bad("dim", self.dim.to_string(), "must be 2 or 3".into()));
         }
@@ -290,12 +296,7 @@ impl PackingSpec {
     }
 
     fn validate_random(&self, file: &Path) -> Result<(), GeometryError> {
-        let bad = |field: &str, value: String, reason: String| GeometryError::InvalidField {
-            file: file.to_path_buf(),
-            field: field.to_string(),
-            value,
-            reason,
-        };
+        let bad = |field: &str, value, reason| GeometryError::invalid(file, field, value, reason);
         let g = &self.grains;
         if let Some(c) = &g.cells {
             return Err(bad(
@@ -363,12 +364,7 @@ impl PackingSpec {
     }
 
     fn validate_regular(&self, file: &Path) -> Result<(), GeometryError> {
-        let bad = |field: &str, value: String, reason: String| GeometryError::InvalidField {
-            file: file.to_path_buf(),
-            field: field.to_string(),
-            value,
-            reason,
-        };
+        let bad = |field: &str, value, reason| GeometryError::invalid(file, field, value, reason);
         let g = &self.grains;
         let arr = g.arrangement;
         for (field, present) in [
@@ -587,12 +583,12 @@ pub fn generate<const D: usize>(
 ) -> Result<Packing<D>, GeometryError> {
     spec.validate(file)?;
     if spec.dim != D {
-        return Err(GeometryError::InvalidField {
-            file: file.to_path_buf(),
-            field: "dim".into(),
-            value: spec.dim.to_string(),
-            reason: format!("a {D}D packing was requested"),
-        });
+        return Err(GeometryError::invalid(
+            file,
+            "dim",
+            spec.dim.to_string(),
+            format!("a {D}D packing was requested"),
+        ));
     }
     let periodic_axes = spec.periodic_axes();
     let domain = Domain::new(
@@ -750,16 +746,16 @@ fn random_packing<const D: usize>(
                 let solid: f64 = grains.iter().map(|g| ball_volume(D, g.radius)).sum();
                 let porosity = 1.0 - solid / domain.volume();
                 if grains.is_empty() || (porosity - g.porosity).abs() > POROSITY_TOLERANCE {
-                    return Err(GeometryError::InvalidField {
-                        file: file.to_path_buf(),
-                        field: "grains.radius_min".into(),
-                        value: law.min.to_string(),
-                        reason: format!(
+                    return Err(GeometryError::invalid(
+                        file,
+                        "grains.radius_min",
+                        law.min.to_string(),
+                        format!(
                             "one grain of this radius changes the porosity by more than {POROSITY_TOLERANCE} \
                              in this domain, so grains.porosity = {} cannot be matched; enlarge size",
                             g.porosity
                         ),
-                    });
+                    ));
                 }
                 return Ok(Packing::build(domain, grains, spec.spacing, porosity, gap));
             }
@@ -1189,34 +1185,41 @@ seed = 1
 
     #[test]
     fn parse_errors_name_field_and_value() {
-        let e = parse_err(&GRAIN_PACK_2D.replace("seed = 1", "seed = 1\nradius_mea = 2.0"));
-        assert!(
-            e.contains("radius_mea") && e.contains("grain_pack_2d.toml"),
-            "{e}"
-        );
-        let e = parse_err(&GRAIN_PACK_2D.replace("radius_min = 1.18", "radius_min = -1.18"));
-        assert!(
-            e.contains("radius_min") && e.contains("-1.18") && e.contains("grain_pack_2d.toml"),
-            "{e}"
-        );
-        let e = parse_err(&GRAIN_PACK_2D.replace("porosity = 0.62", "porosity = 1.5"));
-        assert!(e.contains("porosity") && e.contains("1.5"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("dim = 2 ", "dim = 4 "));
-        assert!(e.contains("dim") && e.contains('4'), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("dim = 2 ", "dim = 3 "));
-        assert!(e.contains("size") && e.contains("96"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("\"random\"", "\"fcc\""));
-        assert!(e.contains("arrangement") && e.contains("fcc"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("\"random\"", "\"triangular\""));
-        assert!(e.contains("arrangement") && e.contains("triangular"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("radius_max = 3.54", "radius_max = 2.0"));
-        assert!(e.contains("radius_max") && e.contains('2'), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("spacing = 0.5 ", "spacing = 40.0 "));
-        assert!(e.contains("spacing") && e.contains("40"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("[true, true]", "[true]"));
-        assert!(e.contains("periodic"), "{e}");
-        let e = parse_err(&GRAIN_PACK_2D.replace("porosity = 0.62", "porosity = nan"));
-        assert!(e.contains("porosity") && e.contains("NaN"), "{e}");
+        // (text of the sample packing, what replaces it, what the message must name)
+        let cases: &[(&str, &str, &[&str])] = &[
+            (
+                "seed = 1",
+                "seed = 1\nradius_mea = 2.0",
+                &["radius_mea", "grain_pack_2d.toml"],
+            ),
+            (
+                "radius_min = 1.18",
+                "radius_min = -1.18",
+                &["radius_min", "-1.18", "grain_pack_2d.toml"],
+            ),
+            ("porosity = 0.62", "porosity = 1.5", &["porosity", "1.5"]),
+            ("dim = 2 ", "dim = 4 ", &["dim", "4"]),
+            ("dim = 2 ", "dim = 3 ", &["size", "96"]),
+            ("\"random\"", "\"fcc\"", &["arrangement", "fcc"]),
+            (
+                "\"random\"",
+                "\"triangular\"",
+                &["arrangement", "triangular"],
+            ),
+            (
+                "radius_max = 3.54",
+                "radius_max = 2.0",
+                &["radius_max", "2"],
+            ),
+            ("spacing = 0.5 ", "spacing = 40.0 ", &["spacing", "40"]),
+            ("[true, true]", "[true]", &["periodic"]),
+            ("porosity = 0.62", "porosity = nan", &["porosity", "NaN"]),
+        ];
+        for (from, to, needles) in cases {
+            assert!(GRAIN_PACK_2D.contains(from), "the sample lacks {from:?}");
+            let e = parse_err(&GRAIN_PACK_2D.replace(from, to));
+            assert!(needles.iter().all(|n| e.contains(n)), "{to:?}: {e}");
+        }
         let e = parse_err("dim = 2\nsize = [1.0, 1.0]\nspacing = 0.1\nextra = 3\n[grains]\narrangement = \"square\"\nporosity = 0.5\n");
         assert!(e.contains("extra"), "{e}");
     }

@@ -2,11 +2,11 @@
 
 use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
-use crate::math::{axis_name, parse_axis, Real, Vector};
-use crate::mesh::drop_solid_beyond;
+use crate::math::{axis_name, Axis, Real, Vector};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
+use crate::seeding::drop_solid_beyond;
 use crate::solvers::flow::{expected_reynolds, plan_run, pore_length, FlowSolver, RunSpec, Sample};
 use crate::solvers::krylov::{Method, Stop};
 use crate::solvers::steady::{Progress, StokesSolution, StokesSystem};
@@ -184,12 +184,7 @@ struct AxisResult {
 }
 
 pub fn run(s: &FlowSettings) -> anyhow::Result<()> {
-    let dim = read_scene_dim(&s.scene)?;
-    match dim {
-        2 => run_dim::<2>(s),
-        3 => run_dim::<3>(s),
-        d => bail!("{}: dim = {d}, expected 2 or 3", s.scene.display()),
-    }
+    crate::with_dim!(read_scene_dim(&s.scene)?, run_dim(s))
 }
 
 fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
@@ -206,12 +201,14 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     let axes: Vec<usize> = match s.axis.as_deref() {
         None => vec![scene.flow_axis],
         Some("all") => (0..D).collect(),
-        Some(a) => vec![parse_axis(a, D).with_context(|| {
-            format!(
-                "--axis must be x, y{} or all for a {D}D scene, got {a:?}",
-                if D == 3 { ", z" } else { "" }
-            )
-        })?],
+        Some(a) => vec![Axis::parse_in(a, D)
+            .with_context(|| {
+                format!(
+                    "--axis must be {} or all for a {D}D scene, got {a:?}",
+                    Axis::names_in(D)
+                )
+            })?
+            .index()],
     };
     for &a in &axes {
         if !scene.domain.periodic[a] {

@@ -3,8 +3,8 @@
 use crate::geometry::{edt, packing, smooth_grid, GridLevelSet, LevelSet, SceneGeometry};
 use crate::io::image::{read_image, ImageSource, RawDtype, RawImage};
 use crate::kernel::{Kernel, KernelKind};
-use crate::math::{axis_name, Domain, Real, Vector};
-use crate::mesh::{build_scene, MeshParams, RelaxParams};
+use crate::math::{axis_name, Axis, Domain, Real, Vector};
+use crate::seeding::{build_scene, MeshParams, RelaxParams};
 use crate::solvers::flow::DEFAULT_PAIR_CUTOFF;
 use crate::{info, io};
 use anyhow::{bail, Context};
@@ -38,7 +38,7 @@ pub struct MeshSettings {
     pub output: PathBuf,
     pub vtk: Option<PathBuf>,
     pub lateral: Lateral,
-    pub flow_axis: String,
+    pub flow_axis: Axis,
     pub buffer: Option<usize>,
     pub kernel: KernelKind,
     pub smoothing_ratio: Real,
@@ -66,24 +66,13 @@ pub fn run(s: &MeshSettings) -> anyhow::Result<()> {
     match &s.input {
         Input::Image { .. } => {
             let (seg, read_s) = read_segmented(s)?;
-            match seg.dims.len() {
-                2 => mesh_image::<2>(s, &seg, read_s, start),
-                3 => mesh_image::<3>(s, &seg, read_s, start),
-                d => bail!("image has {d} dimensions; 2 or 3 expected"),
-            }
+            crate::with_dim!(seg.dims.len(), mesh_image(s, &seg, read_s, start))
         }
         Input::Packing(file) => {
             let text = std::fs::read_to_string(file)
                 .with_context(|| format!("cannot read packing file {}", file.display()))?;
             let spec = packing::parse_packing(&text, file)?;
-            match spec.dim {
-                2 => mesh_packing::<2>(s, &spec, file, &text, start),
-                3 => mesh_packing::<3>(s, &spec, file, &text, start),
-                d => bail!(
-                    "packing file {}: dim must be 2 or 3, got {d}",
-                    file.display()
-                ),
-            }
+            crate::with_dim!(spec.dim, mesh_packing(s, &spec, file, &text, start))
         }
     }
 }
@@ -212,7 +201,14 @@ fn layout<const D: usize>(
     periodic_lateral: [bool; D],
     default_buffer: usize,
 ) -> anyhow::Result<Layout<D>> {
-    let flow_axis = crate::cli::flow_axis_index(&s.flow_axis, D)?;
+    if s.flow_axis.index() >= D {
+        bail!(
+            "--flow-axis must be one of {} for a {D}D input, got \"{}\"",
+            Axis::names_in(D),
+            s.flow_axis
+        );
+    }
+    let flow_axis = s.flow_axis.index();
     let kernel = Kernel::new(s.kernel, s.smoothing_ratio * spacing, D);
     let buffer = s.buffer.unwrap_or(default_buffer);
     let mut periodic = periodic_lateral;
