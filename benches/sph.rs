@@ -9,7 +9,8 @@ use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Vector};
 use porekit::mesh::{build_scene, MeshParams, RelaxParams};
 use porekit::neighbors::NeighborList;
-use porekit::solvers::flow::{plan_run, FlowSolver, RunSpec};
+use porekit::solvers::integrator::FlowSolver;
+use porekit::solvers::plan::{plan_run, RunSpec};
 
 fn lattice(n: usize) -> (Vec<Vector<3>>, Domain<3>) {
     let mut pts = Vec::with_capacity(n * n * n);

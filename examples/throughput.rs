@@ -15,9 +15,11 @@ use porekit::geometry::primitives::Slit;
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Real, Vector};
 use porekit::mesh::{build_scene, MeshParams, RelaxParams};
-use porekit::solvers::flow::{
-    plan_run, FlowSolver, Interface, RunSpec, Sweeps, DEFAULT_PAIR_CUTOFF,
-};
+use porekit::physics::pairforce::DEFAULT_PAIR_CUTOFF;
+use porekit::solvers::integrator::FlowSolver;
+use porekit::solvers::model::Model;
+use porekit::solvers::params::{Interface, Sweeps, TwoPhaseParams};
+use porekit::solvers::plan::{plan_run, RunSpec};
 use std::time::Instant;
 
 fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real, mode: &str) {
@@ -56,22 +58,43 @@ fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real, mode
         params.sweeps = Sweeps::Two;
     }
     let nf = scene.particles.n_fluid;
-    let mut solver = if two_phase {
-        params.interface = Some(Interface {
+    let (walls, line) = (scene.particles.len() - nf, format!("dim {D} mode {mode}"));
+    if two_phase {
+        let interface = Interface {
             density: 1.0,
             viscosity: 0.25,
             sigma: 0.01,
             contact_angle_deg: 90.0,
             pair_cutoff: DEFAULT_PAIR_CUTOFF,
-        });
+        };
         let phase = scene.particles.positions[..nf]
             .iter()
             .map(|x| u8::from(x[1] > 0.5 * aperture))
             .collect();
-        FlowSolver::with_phases(&scene, params, phase).unwrap()
+        let params = TwoPhaseParams {
+            flow: params,
+            interface,
+        };
+        let solver = FlowSolver::with_phases(&scene, params, phase).unwrap();
+        time_steps(solver, steps, walls, &line);
     } else {
-        FlowSolver::new(&scene, params).unwrap()
-    };
+        time_steps(
+            FlowSolver::new(&scene, params).unwrap(),
+            steps,
+            walls,
+            &line,
+        );
+    }
+}
+
+/// Time `steps` steps of `solver` (after one warm-up step) and print the throughput.
+fn time_steps<const D: usize, M: Model<D>>(
+    mut solver: FlowSolver<D, M>,
+    steps: usize,
+    walls: usize,
+    line: &str,
+) {
+    let nf = solver.n_fluid;
     let dt = solver.stable_dt();
     // One step first, so the timing leaves out the first touch of the work arrays.
     solver.step(dt).unwrap();
@@ -81,9 +104,8 @@ fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real, mode
     }
     let seconds = start.elapsed().as_secs_f64();
     println!(
-        "dim {D} mode {mode} fluid {nf} wall {} steps {steps} builds {} seconds {seconds:.3} \
+        "{line} fluid {nf} wall {walls} steps {steps} builds {} seconds {seconds:.3} \
          us/step {:.1} fluid-ps/s {:.3e}",
-        scene.particles.len() - nf,
         solver.neighbor_builds,
         1e6 * seconds / steps as Real,
         (nf * steps) as Real / seconds

@@ -6,7 +6,8 @@ mod common;
 
 use porekit::kernel::KernelKind;
 use porekit::scene::Scene;
-use porekit::solvers::flow::{plan_run, FlowSolver, RunSpec};
+use porekit::solvers::integrator::FlowSolver;
+use porekit::solvers::plan::{plan_run, RunSpec};
 
 const B: f64 = 12.0;
 const DX: f64 = 0.5;

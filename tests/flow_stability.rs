@@ -1,4 +1,4 @@
-//! The one-sweep step (`solvers::flow::Sweeps`): chosen only where it is stable, bounded at
+//! The one-sweep step (`solvers::params::Sweeps`): chosen only where it is stable, bounded at
 //! its cell-Reynolds limit and as accurate as the two-sweep step there, and unstable well
 //! beyond it (why the limit exists).
 
@@ -6,7 +6,9 @@ mod common;
 
 use porekit::kernel::KernelKind;
 use porekit::scene::Scene;
-use porekit::solvers::flow::{plan_run, FlowSolver, RunSpec, Sweeps, ONE_SWEEP_MAX_RE_H};
+use porekit::solvers::integrator::FlowSolver;
+use porekit::solvers::params::{Sweeps, ONE_SWEEP_MAX_RE_H};
+use porekit::solvers::plan::{plan_run, RunSpec};
 
 const B: f64 = 12.0;
 const DX: f64 = 0.5;

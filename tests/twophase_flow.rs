@@ -4,12 +4,15 @@
 
 mod common;
 
+use porekit::analysis::{darcy_permeability, Section};
 use porekit::kernel::KernelKind;
 use porekit::math::Real;
-use porekit::solvers::flow::{plan_run, FlowSolver, RunSpec};
-use porekit::solvers::relperm::{
-    plan_two_phase, run_steady_state, wetting_first_phases, Fluid, Section, TwoPhaseSpec,
-};
+use porekit::physics::pairforce::DEFAULT_PAIR_CUTOFF;
+use porekit::physics::Fluid;
+use porekit::solvers::integrator::{FlowSolver, TwoPhaseSolver};
+use porekit::solvers::plan::{plan_run, plan_two_phase, RunSpec, TwoPhaseSpec};
+use porekit::solvers::relperm::{run_steady_state, wetting_first_phases};
+use porekit::solvers::sampler::Window;
 
 /// Stratified two-phase slit: wetting films of saturation `sw` on both walls of a slit, non-wetting core, viscosity
 /// ratio `m`; equal densities and drive. Returns (kr_w, kr_nw).
@@ -29,7 +32,9 @@ fn stratified(sw: Real, m: Real) -> (Real, Real) {
     let mut s = FlowSolver::new(&scene, params).unwrap();
     assert!(s.run_to_steady(&ctl, |_, _| {}).unwrap().converged);
     let section = Section::of(&scene);
-    let k = 1.0 * section.flux(&s, None) / (1.0 * g);
+    let nf = s.n_fluid;
+    let flux = section.flux(&s.positions[..nf], &s.velocity[..nf], s.spacing.powi(2));
+    let k = darcy_permeability(1.0, 1.0, g, flux);
     let fluids = [
         Fluid {
             density: 1.0,
@@ -44,7 +49,7 @@ fn stratified(sw: Real, m: Real) -> (Real, Real) {
         fluids,
         sigma: 0.1,
         contact_angle_deg: 30.0,
-        pair_cutoff: porekit::solvers::flow::DEFAULT_PAIR_CUTOFF,
+        pair_cutoff: DEFAULT_PAIR_CUTOFF,
         acceleration: Some(g),
         capillary_number: 0.0,
         tolerance: 1e-5,
@@ -52,7 +57,7 @@ fn stratified(sw: Real, m: Real) -> (Real, Real) {
     };
     let params = plan_two_phase(&scene, &spec, k, scene.porosity);
     let mut s = FlowSolver::with_phases(&scene, params, wetting_first_phases(&scene, sw)).unwrap();
-    let window = 0.1 * b * b / (m.max(1.0));
+    let window = Window::of_length(0.1 * b * b / (m.max(1.0)));
     let out = run_steady_state(
         &mut s,
         &section,
@@ -159,7 +164,7 @@ fn capillary_imbibition_lucas_washburn() {
         kernel: porekit::kernel::Kernel::new(KernelKind::WendlandC2, common::CONTACT_LINE_RATIO, 2),
         flow_axis: 0,
         relax: RelaxParams::default(),
-        solid_reach: porekit::solvers::flow::DEFAULT_PAIR_CUTOFF,
+        solid_reach: DEFAULT_PAIR_CUTOFF,
     };
     let block = PiercedBlock {
         x0,
@@ -191,7 +196,7 @@ fn capillary_imbibition_lucas_washburn() {
         fluids,
         sigma,
         contact_angle_deg: theta,
-        pair_cutoff: porekit::solvers::flow::DEFAULT_PAIR_CUTOFF,
+        pair_cutoff: DEFAULT_PAIR_CUTOFF,
         acceleration: Some(1e-12),
         capillary_number: 0.0,
         tolerance: 1e-3,
@@ -200,11 +205,11 @@ fn capillary_imbibition_lucas_washburn() {
     let params = plan_two_phase(&scene, &spec, 1.0, 0.5);
     let mut s = FlowSolver::with_phases(&scene, params, phase).unwrap();
     let l_c = x1 - x0;
-    let inside = |s: &FlowSolver<2>| {
+    let inside = |s: &TwoPhaseSolver<2>| {
         let count = (0..n)
             .filter(|&i| {
                 let x = s.positions[i];
-                s.phase[i] == 0 && x[0] >= x0 && x[0] < x1 && (x[1] - yc).abs() < 0.5 * b
+                s.model.phases[i] == 0 && x[0] >= x0 && x[0] < x1 && (x[1] - yc).abs() < 0.5 * b
             })
             .count();
         count as Real / b

@@ -6,12 +6,12 @@ mod common;
 
 use porekit::kernel::KernelKind;
 use porekit::math::{Real, Vector};
-use porekit::solvers::flow::{
-    DensityMethod, FlowParams, FlowSolver, Interface, Sweeps, DEFAULT_PAIR_CUTOFF,
-};
+use porekit::physics::pairforce::DEFAULT_PAIR_CUTOFF;
+use porekit::solvers::integrator::FlowSolver;
+use porekit::solvers::params::{DensityMethod, FlowParams, Interface, Sweeps, TwoPhaseParams};
 
-fn two_phase_params<const D: usize>(sigma: Real, theta: Real, c: Real) -> FlowParams<D> {
-    FlowParams {
+fn two_phase_params<const D: usize>(sigma: Real, theta: Real, c: Real) -> TwoPhaseParams<D> {
+    let flow = FlowParams {
         density: 1.0,
         viscosity: 1.0,
         body_acceleration: Vector::<D>::zeros(),
@@ -22,14 +22,15 @@ fn two_phase_params<const D: usize>(sigma: Real, theta: Real, c: Real) -> FlowPa
         density_method: DensityMethod::Continuity,
         sweeps: Sweeps::Two,
         shifting: 0.0,
-        interface: Some(Interface {
-            density: 1.0,
-            viscosity: 1.0,
-            sigma,
-            contact_angle_deg: theta,
-            pair_cutoff: DEFAULT_PAIR_CUTOFF,
-        }),
-    }
+    };
+    let interface = Interface {
+        density: 1.0,
+        viscosity: 1.0,
+        sigma,
+        contact_angle_deg: theta,
+        pair_cutoff: DEFAULT_PAIR_CUTOFF,
+    };
+    TwoPhaseParams { flow, interface }
 }
 
 /// Mean EOS pressure inside (r < R - 5) and outside (r > R + 5) a droplet of phase 0 of
@@ -167,10 +168,8 @@ fn sessile_angle(theta: Real, start: Real) -> Real {
         .map(|x| u8::from(((x[0] - x0).powi(2) + (x[1] - y0).powi(2)).sqrt() >= r0))
         .collect();
     let mut params = two_phase_params::<2>(1.0, theta, 8.0);
-    params.viscosity = 0.1;
-    if let Some(ifc) = params.interface.as_mut() {
-        ifc.viscosity = 0.1;
-    }
+    params.flow.viscosity = 0.1;
+    params.interface.viscosity = 0.1;
     let mut s = FlowSolver::with_phases(&scene, params, phase).unwrap();
     s.advance_to(600.0).unwrap();
     s.check().unwrap();
@@ -178,9 +177,9 @@ fn sessile_angle(theta: Real, start: Real) -> Real {
         porekit::neighbors::NeighborList::build(&s.positions[..n], 0..n, &s.domain, 1.5).unwrap();
     let mut pts = Vec::new();
     for i in 0..n {
-        if s.phase[i] == 0
+        if s.model.phases[i] == 0
             && s.positions[i][1] > 2.0
-            && cells.of(i).iter().any(|&j| s.phase[j as usize] == 1)
+            && cells.of(i).iter().any(|&j| s.model.phases[j as usize] == 1)
         {
             let x = s.positions[i];
             pts.push((
@@ -231,7 +230,8 @@ fn sessile_contact_angles_2d() {
 #[test]
 #[ignore = "validation"]
 fn high_density_ratio_droplet_is_stable() {
-    use porekit::solvers::relperm::{plan_two_phase, Fluid, TwoPhaseSpec};
+    use porekit::physics::Fluid;
+    use porekit::solvers::plan::{plan_two_phase, TwoPhaseSpec};
     let (length, r_drop) = (40.0, 10.0);
     let scene = common::fluid_box::<2>(length, 1.0, KernelKind::WendlandC2, 1.3);
     let centre = Vector::<2>::repeat(0.5 * length);
@@ -299,9 +299,7 @@ fn two_phase_momentum_is_conserved() {
         .map(|x| u8::from((x - centre).norm() >= 8.0))
         .collect();
     let mut params = two_phase_params::<2>(1.0, 90.0, 10.0);
-    if let Some(ifc) = params.interface.as_mut() {
-        ifc.density = 0.5;
-    }
+    params.interface.density = 0.5;
     let mut s = FlowSolver::with_phases(&scene, params, phase).unwrap();
     let (mut p, mut motion) = (Vector::<2>::zeros(), 0.0);
     for _ in 0..300 {

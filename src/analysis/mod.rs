@@ -1,4 +1,11 @@
-//! Quantities derived from flow fields: Darcy permeability and its units.
+//! Quantities derived from flow fields, as plain numerics: Darcy permeability and its units,
+//! the section's fluxes and saturations ([`Section`]), relative permeabilities, their
+//! crossing, recovery and range checks ([`relperm`]).
+
+pub mod relperm;
+mod section;
+
+pub use section::Section;
 
 use crate::math::Real;
 
@@ -14,6 +21,11 @@ pub fn darcy_permeability(
     darcy_velocity: Real,
 ) -> Real {
     viscosity * darcy_velocity / (density * acceleration)
+}
+
+/// A permeability in m^2 in millidarcy.
+pub fn millidarcy(k: Real) -> Real {
+    k / MILLIDARCY
 }
 
 #[cfg(test)]

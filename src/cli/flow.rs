@@ -2,7 +2,8 @@
 
 use super::{positive, read_config};
 use crate::pipeline::flow::{FlowSettings, SteadySpec};
-use crate::solvers::flow::{DensityMethod, RunSpec, Sweeps};
+use crate::solvers::params::{DensityMethod, Sweeps};
+use crate::solvers::plan::RunSpec;
 use crate::solvers::FlowSolverKind;
 use anyhow::{bail, Context};
 use clap::Args;

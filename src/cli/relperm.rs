@@ -1,9 +1,9 @@
 //! `porekit relperm` arguments. Every flag has a config-file key of the same name.
 
 use super::{positive, read_config};
+use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
+use crate::physics::Fluid;
 use crate::pipeline::relperm::{Process, RelpermSettings};
-use crate::solvers::flow::DEFAULT_PAIR_CUTOFF;
-use crate::solvers::relperm::Fluid;
 use anyhow::{bail, Context};
 use clap::Args;
 use serde::{Deserialize, Serialize};

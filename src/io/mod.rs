@@ -5,6 +5,8 @@
 //! - [`scene_file`]: the HDF5 scene file of `porekit mesh` (DESIGN.md "Scene file"), and the
 //!   same layout with extra per-particle fields for state and checkpoint files.
 //! - [`vtk`]: ParaView output (`.vtu` point clouds, `.pvd` time series).
+//! - [`table`]: the CSV run histories (`history.csv`, `relperm.csv`).
+//! - [`plot`]: line plots as SVG and PNG.
 //!
 //! Every writer is atomic: it writes a temporary file next to the target and renames it into
 //! place, so an interrupted run never leaves a file that looks complete ([`atomic_write`]).
@@ -13,6 +15,7 @@
 pub mod image;
 pub mod plot;
 pub mod scene_file;
+pub mod table;
 pub mod vtk;
 
 use std::path::{Path, PathBuf};

@@ -8,7 +8,7 @@
 
 use super::{atomic_write, write_bytes_atomic, xml_escape, FieldRef, IoError};
 use crate::scene::Scene;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use vtkio::model::{
     Attribute, Attributes, ByteOrder, CellType, Cells, DataSet, IOBuffer, UnstructuredGridPiece,
     Version, VertexNumbers, Vtk,
@@ -145,6 +145,53 @@ pub fn write_pvd(path: &Path, entries: &[(f64, String)]) -> Result<(), IoError> 
     atomic_write(path, |tmp| {
         std::fs::write(tmp, xml.as_bytes()).map_err(|e| IoError::write(path, e))
     })
+}
+
+/// A `.pvd` time series of `.vtu` frames in `series/` under a directory: frames are added
+/// one by one (the first error is kept and the frames after it are skipped), the collection
+/// is written at the end.
+pub struct VtuSeries {
+    dir: PathBuf,
+    entries: Vec<(f64, String)>,
+    error: Option<IoError>,
+}
+
+impl VtuSeries {
+    /// A series whose collection will be `dir/series.pvd`.
+    pub fn new(dir: &Path) -> Self {
+        Self {
+            dir: dir.to_path_buf(),
+            entries: Vec::new(),
+            error: None,
+        }
+    }
+
+    /// Write the frame at `time` (s) as `series/frame_NNNNN.vtu` ([`write_vtu`]).
+    pub fn add(&mut self, time: f64, dim: usize, positions: &[f64], fields: &[(&str, FieldRef)]) {
+        if self.error.is_some() {
+            return;
+        }
+        let name = format!("series/frame_{:05}.vtu", self.entries.len());
+        let series = self.dir.join("series");
+        let result = std::fs::create_dir_all(&series)
+            .map_err(|e| IoError::write(&series, e))
+            .and_then(|()| write_vtu(&self.dir.join(&name), dim, positions, fields));
+        match result {
+            Ok(()) => self.entries.push((time, name)),
+            Err(e) => self.error = Some(e),
+        }
+    }
+
+    /// Write the collection (or return the first frame's error); its path and the number
+    /// of frames.
+    pub fn finish(self) -> Result<(PathBuf, usize), IoError> {
+        if let Some(e) = self.error {
+            return Err(e);
+        }
+        let path = self.dir.join("series.pvd");
+        write_pvd(&path, &self.entries)?;
+        Ok((path, self.entries.len()))
+    }
 }
 
 #[cfg(test)]

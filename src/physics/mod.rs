@@ -6,9 +6,12 @@
 pub mod adhesion;
 pub mod density;
 pub mod eos;
+pub mod fluid;
 pub mod momentum;
 pub mod pairforce;
 pub mod wall;
+
+pub use fluid::Fluid;
 
 use crate::kernel::{Kernel, KernelKind, R2Table};
 use crate::math::Real;

@@ -10,7 +10,8 @@
 //! slit test; between phases `mu_ij` is the harmonic mean, which keeps the shear stress
 //! continuous across a flat interface. `F_ij` is the pairwise force
 //! (`physics::pairforce`), present only in two-phase runs: [`Materials::PAIR_FORCES`] is a
-//! constant, so single-phase runs compile to a loop without it.
+//! constant, so single-phase runs ([`OneFluid`]) compile to a loop without it, and
+//! [`TwoFluids`] takes each pair's strength from a table by material, with no test on it.
 
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::HalfList;
@@ -58,32 +59,24 @@ pub trait Materials: Sync {
     /// Dynamic viscosity between fluid particle `i` and particle `j` (fluid or wall; a wall
     /// takes `i`'s) (Pa s).
     fn pair_viscosity(&self, i: usize, j: usize) -> Real;
-    /// Strength of the pair force between particles `i` and `j` (fluid or wall).
-    fn pair_strength(&self, i: usize, j: usize) -> Real;
-    /// Pair force per unit strength divided by the separation, at `r2` (0 beyond the
-    /// cutoff).
-    fn pair_shape(&self, r2: Real) -> Real;
-    /// Pair force on `i` from `j` divided by `x_i - x_j`, for `r2 = |x_i - x_j|^2`.
-    #[inline(always)]
-    fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real {
-        let s = self.pair_strength(i, j);
-        if s == 0.0 {
-            0.0
-        } else {
-            s * self.pair_shape(r2)
-        }
-    }
+    /// Pair force on fluid particle `i` from particle `j` (fluid or wall) divided by
+    /// `x_i - x_j`, for `r2 = |x_i - x_j|^2`: 0 beyond the cutoff and between materials
+    /// that do not attract.
+    fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real;
     /// Reach of the pair force (0 without one).
     fn pair_cutoff(&self) -> Real;
 }
 
-/// One fluid.
-pub struct SinglePhase {
+/// One fluid: no pair forces.
+#[derive(Clone, Copy, Debug)]
+pub struct OneFluid {
+    /// Mass of a fluid particle (kg).
     pub mass: Real,
+    /// Dynamic viscosity (Pa s).
     pub viscosity: Real,
 }
 
-impl Materials for SinglePhase {
+impl Materials for OneFluid {
     const PAIR_FORCES: bool = false;
     #[inline(always)]
     fn mass(&self, _: usize) -> Real {
@@ -94,11 +87,7 @@ impl Materials for SinglePhase {
         self.viscosity
     }
     #[inline(always)]
-    fn pair_strength(&self, _: usize, _: usize) -> Real {
-        0.0
-    }
-    #[inline(always)]
-    fn pair_shape(&self, _: Real) -> Real {
+    fn pair_factor(&self, _: usize, _: usize, _: Real) -> Real {
         0.0
     }
     #[inline(always)]
@@ -107,35 +96,41 @@ impl Materials for SinglePhase {
     }
 }
 
-/// Two immiscible fluids (phase 0 and 1 per fluid particle) and a solid (material 2).
-pub struct TwoPhase<'a> {
+/// Two immiscible fluids (phase 0 and 1 per fluid particle) and a solid (material 2). The
+/// pair force acts between fluid particles of the same phase only: unlike fluids do not
+/// attract (`Strengths::new`), and the walls act through `physics::adhesion`.
+pub struct TwoFluids<'a> {
     /// Phase of each fluid particle.
     phase: &'a [u8],
     mass: [Real; 2],
     /// Viscosity between materials `a` and `b` (the harmonic mean across phases; a wall takes
     /// the fluid's), tabulated so the pair loop does no division for it.
     viscosity: [[Real; 3]; 2],
-    strengths: Strengths,
+    /// Pair strength between a fluid particle of phase `a` and a particle of material `b`:
+    /// 0 for unlike phases and for walls.
+    strength: [[Real; 3]; 2],
     table: &'a FactorTable,
     cutoff: Real,
 }
 
-impl<'a> TwoPhase<'a> {
+impl<'a> TwoFluids<'a> {
+    /// `strengths` between the materials; their wall rows are left out.
     pub fn new(
         phase: &'a [u8],
         mass: [Real; 2],
         viscosity: [Real; 2],
-        strengths: Strengths,
+        strengths: &Strengths,
         table: &'a FactorTable,
         cutoff: Real,
     ) -> Self {
         let [a, b] = viscosity;
         let cross = 2.0 * a * b / (a + b);
+        let s = strengths.without_walls().s;
         Self {
             phase,
             mass,
             viscosity: [[a, cross, a], [cross, b, b]],
-            strengths,
+            strength: [s[0], s[1]],
             table,
             cutoff,
         }
@@ -145,9 +140,30 @@ impl<'a> TwoPhase<'a> {
     fn material(&self, j: usize) -> usize {
         self.phase.get(j).map_or(2, |&p| p as usize)
     }
+
+    /// Pair force on fluid particle `i` from fluid particle `j` (a far pair, beyond the kernel
+    /// support) times `weight`; `None` for unlike phases, which do not attract, before the
+    /// distance is computed.
+    #[inline(always)]
+    fn far_force<const D: usize>(
+        &self,
+        i: usize,
+        j: usize,
+        weight: Real,
+        positions: &[Vector<D>],
+        domain: &Domain<D>,
+    ) -> Option<Vector<D>> {
+        let (a, b) = (self.phase[i] as usize, self.phase[j] as usize);
+        if a != b {
+            return None;
+        }
+        let s = weight * self.strength[a][b];
+        let d = domain.min_image(positions[i] - positions[j]);
+        Some(s * self.table.factor(d.norm_squared()) * d)
+    }
 }
 
-impl Materials for TwoPhase<'_> {
+impl Materials for TwoFluids<'_> {
     const PAIR_FORCES: bool = true;
     #[inline(always)]
     fn mass(&self, i: usize) -> Real {
@@ -158,12 +174,8 @@ impl Materials for TwoPhase<'_> {
         self.viscosity[self.phase[i] as usize][self.material(j)]
     }
     #[inline(always)]
-    fn pair_strength(&self, i: usize, j: usize) -> Real {
-        self.strengths.s[self.material(i)][self.material(j)]
-    }
-    #[inline(always)]
-    fn pair_shape(&self, r2: Real) -> Real {
-        self.table.factor(r2)
+    fn pair_factor(&self, i: usize, j: usize, r2: Real) -> Real {
+        self.strength[self.phase[i] as usize][self.material(j)] * self.table.factor(r2)
     }
     #[inline(always)]
     fn pair_cutoff(&self) -> Real {
@@ -215,39 +227,6 @@ impl<'a, 'f, const D: usize, M: Materials> PairTerm<'a, 'f, D, M> {
         let inv_nn = f.inverse_number_density[i] * f.inverse_number_density[j];
         let visc = self.visc_scale * self.materials.pair_viscosity(i, j) * visc_w * inv_nn;
         radial * d + visc * (f.velocity[i] - f.velocity[j])
-    }
-
-    /// Pair forces alone over `far`, into its sums, at the evaluations they are due (with
-    /// their weight); empty at the others and without pair forces.
-    fn far_sums<'s>(
-        &self,
-        far: Option<&'s mut FarPairs<D>>,
-        domain: &Domain<D>,
-    ) -> &'s [Vector<D>] {
-        match far {
-            Some(far) if M::PAIR_FORCES => {
-                if !far.due() {
-                    return &[];
-                }
-                let weight = FarPairs::<D>::EVERY as Real;
-                far.sums.resize(far.list.n_fluid(), Vector::<D>::zeros());
-                let (pos, materials) = (self.f.positions, self.materials);
-                // Unlike fluids do not attract (`Strengths`): skip them before the distance.
-                // No branch on the cutoff (the shape is 0 beyond it): a fifth of the listed
-                // pairs lie beyond it, in no predictable order.
-                let far_term = |i: usize, j: usize| {
-                    let s = weight * materials.pair_strength(i, j);
-                    if s == 0.0 {
-                        return None;
-                    }
-                    let d = domain.min_image(pos[i] - pos[j]);
-                    Some(s * materials.pair_shape(d.norm_squared()) * d)
-                };
-                far.list.sum(&mut far.scratch, &mut far.sums, far_term);
-                &far.sums
-            }
-            _ => &[],
-        }
     }
 
     /// Force sum on `i` (with its far part) to acceleration.
@@ -304,6 +283,38 @@ impl<const D: usize> FarPairs<D> {
         self.evaluations += 1;
         k.is_multiple_of(Self::EVERY)
     }
+
+    /// Count a force evaluation and, when the far pairs are due at it, their pair forces per
+    /// fluid particle with weight `EVERY`; empty at the others. The sweep adds them
+    /// ([`MomentumSweep::far_sums`]).
+    pub fn sums(
+        &mut self,
+        positions: &[Vector<D>],
+        materials: &TwoFluids<'_>,
+        domain: &Domain<D>,
+    ) -> &[Vector<D>] {
+        if !self.due() {
+            return &[];
+        }
+        let weight = Self::EVERY as Real;
+        self.sums.resize(self.list.n_fluid(), Vector::<D>::zeros());
+        // No branch on the cutoff (the shape is 0 beyond it): a fifth of the listed pairs lie
+        // beyond it, in no predictable order.
+        let far_term = |i: usize, j: usize| materials.far_force(i, j, weight, positions, domain);
+        self.list.sum(&mut self.scratch, &mut self.sums, far_term);
+        &self.sums
+    }
+}
+
+/// What a momentum sweep fills, with its scratch buffer.
+pub enum SweepOut<'a, const D: usize> {
+    /// Accelerations.
+    Accelerations(&'a mut Vec<Vector<D>>, &'a mut Vec<Vector<D>>),
+    /// `(dn/dt, a)` per fluid particle (the one-sweep step).
+    WithContinuity(
+        &'a mut Vec<(Real, Vector<D>)>,
+        &'a mut Vec<(Real, Vector<D>)>,
+    ),
 }
 
 /// The lists and constants of a momentum sweep over the pairs.
@@ -311,13 +322,27 @@ pub struct MomentumSweep<'a, const D: usize> {
     pub neighbors: &'a HalfList,
     pub kernels: &'a PairKernels,
     pub domain: &'a Domain<D>,
-    /// None in single-phase runs.
-    pub far: Option<&'a mut FarPairs<D>>,
+    /// Pair forces on each fluid particle from the pairs beyond the kernel support
+    /// ([`FarPairs::sums`]); empty when there are none.
+    pub far_sums: &'a [Vector<D>],
     pub laplacian_factor: Real,
     pub body_acceleration: &'a Vector<D>,
 }
 
 impl<const D: usize> MomentumSweep<'_, D> {
+    /// Fill `out` with the accelerations (and, for the one-sweep step, the continuity rates).
+    pub fn fill<M: Materials>(self, out: SweepOut<'_, D>, f: &Fields<'_, D>, materials: &M) {
+        match out {
+            SweepOut::Accelerations(accel, scratch) => {
+                self.accelerations(accel, scratch, f, materials)
+            }
+            SweepOut::WithContinuity(rates, scratch) => {
+                rates.resize(self.neighbors.n_fluid(), (0.0, Vector::<D>::zeros()));
+                self.continuity_and_accelerations(rates, scratch, f, materials)
+            }
+        }
+    }
+
     /// Acceleration of each fluid particle `0..accel.len()` (m/s^2).
     pub fn accelerations<M: Materials>(
         self,
@@ -333,14 +358,14 @@ impl<const D: usize> MomentumSweep<'_, D> {
             let r2 = d.norm_squared();
             Some(pt.force(i, j, d, r2, kernels.at(r2)))
         };
-        let (far, g) = (pt.far_sums(self.far, domain), self.body_acceleration);
+        let (far, g) = (self.far_sums, self.body_acceleration);
         let finish = |i: usize, a: &mut Vector<D>| *a = pt.acceleration(i, *a, far, g);
         self.neighbors.sum_then(scratch, accel, term, finish)
     }
 
     /// [`MomentumSweep::accelerations`] and the continuity rate `dn_i/dt`
     /// (`physics::density::continuity_rate`) in one sweep over the pairs, both from the same
-    /// fields: `out[i] = (dn_i/dt, a_i)`. The one-sweep step uses it (`solvers::flow`).
+    /// fields: `out[i] = (dn_i/dt, a_i)`. The one-sweep step uses it (`solvers::integrator`).
     pub fn continuity_and_accelerations<M: Materials>(
         self,
         out: &mut [(Real, Vector<D>)],
@@ -358,7 +383,7 @@ impl<const D: usize> MomentumSweep<'_, D> {
             let rate = continuity_term(i, j, fluid_velocity, d, k[0]);
             Some((rate, pt.force(i, j, d, r2, k)))
         };
-        let (far, g) = (pt.far_sums(self.far, domain), self.body_acceleration);
+        let (far, g) = (self.far_sums, self.body_acceleration);
         let finish = |i: usize, (_, a): &mut (Real, Vector<D>)| *a = pt.acceleration(i, *a, far, g);
         self.neighbors.sum_then(scratch, out, term, finish);
     }

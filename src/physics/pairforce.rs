@@ -21,6 +21,14 @@
 
 use crate::math::Real;
 
+/// Default pair-force cutoff in particle spacings. The force's repulsive core has width
+/// `e0 = r_c / 7`; sampled by a lattice of spacing `dx` it varies along a sliding row by about
+/// `8 exp(-2 pi^2 (e0/dx)^2)` of its strength, which pins rows to each other (a yield stress)
+/// when `e0` is much below `dx`. At `r_c = 5 dx` that ripple is 4e-4 (at the kernel support,
+/// 2.6 dx, it is 0.5: films do not flow). Scenes for two-phase runs keep the solid to this
+/// reach.
+pub const DEFAULT_PAIR_CUTOFF: Real = 5.0;
+
 /// Fraction of the cutoff over which the force is tapered to zero: 2 of 5 spacings at the
 /// default cutoff. A shorter taper leaves a larger row-sliding stress (docs/two-phase.md).
 pub const TAPER_FRACTION: Real = 0.4;

@@ -1,14 +1,18 @@
 //! `porekit flow`: scene -> single-phase SPH to steady state -> permeability.
 
 use crate::io::scene_file::{read_scene, read_scene_dim};
+use crate::io::table::{write_flow_history, write_steady_history};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, parse_axis, Real, Vector};
 use crate::mesh::drop_solid_beyond;
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
-use crate::solvers::flow::{expected_reynolds, plan_run, pore_length, FlowSolver, RunSpec, Sample};
+use crate::solvers::flow::Sample;
+use crate::solvers::integrator::FlowSolver;
 use crate::solvers::krylov::{Method, Stop};
+use crate::solvers::params::FlowParams;
+use crate::solvers::plan::{expected_reynolds, plan_run, pore_length, RunSpec};
 use crate::solvers::steady::{Progress, StokesSolution, StokesSystem};
 use crate::solvers::FlowSolverKind;
 use crate::{info, warn};
@@ -17,8 +21,7 @@ use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::analysis::darcy_permeability;
-pub use crate::analysis::MILLIDARCY;
+use crate::analysis::{darcy_permeability, millidarcy};
 
 #[derive(Clone, Debug)]
 pub struct FlowSettings {
@@ -126,7 +129,7 @@ impl PermeabilityResult {
             iterations,
             residual,
             permeability_m2: k,
-            permeability_md: k / MILLIDARCY,
+            permeability_md: millidarcy(k),
             permeability_reduced: k / (scene.spacing * scene.spacing),
             permeability_tensor_row_m2: (0..D)
                 .map(|j| darcy_permeability(viscosity, density, g, ud[j]))
@@ -298,7 +301,7 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
             "axis": "all",
             "solver": solver.name(),
             "permeability_tensor_m2": tensor,
-            "permeability_tensor_mD": tensor.iter().map(|r| r.iter().map(|k| k / MILLIDARCY).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            "permeability_tensor_mD": tensor.iter().map(|r| r.iter().map(|&k| millidarcy(k)).collect::<Vec<_>>()).collect::<Vec<_>>(),
             "symmetry_error": asym,
             "off_diagonal_ratio": off_diagonal,
             "converged": runs.iter().all(|r| r.converged),
@@ -328,7 +331,7 @@ fn run_axis<const D: usize>(
         scene.particles.n_solid(),
         g,
         params.sound_speed,
-        ctl.window,
+        ctl.window.length,
         ctl.tolerance
     );
     let start = Instant::now();
@@ -357,7 +360,7 @@ fn run_axis<const D: usize>(
         Err(e) => {
             let failed_at = solver.steps;
             write_state(&state_path, scene, &last_good, &params, axis)?;
-            write_history(&s.output.join(format!("history{suffix}.csv")), &history)?;
+            write_flow_history(&s.output.join(format!("history{suffix}.csv")), &history)?;
             return Err(NumericsFailure(format!("the flow went unstable at step {failed_at}: {e}; the last good state (step {}) is in {}", last_good.step, state_path.display())).into());
         }
     };
@@ -388,7 +391,7 @@ fn run_axis<const D: usize>(
     }
     let n_fluid = scene.particles.n_fluid;
     core.log(&format!("{steps} steps"));
-    write_history(
+    write_flow_history(
         &s.output.join(format!("history{suffix}.csv")),
         &outcome.samples,
     )?;
@@ -414,7 +417,7 @@ fn run_axis<const D: usize>(
         "background_pressure_pa": params.background_pressure,
         "max_density_error": solver.max_density_error().1,
         "tolerance": ctl.tolerance,
-        "window_s": ctl.window,
+        "window_s": ctl.window.length,
     })))
 }
 
@@ -622,42 +625,12 @@ impl ResidualBar {
     }
 }
 
-fn write_steady_history(
-    path: &Path,
-    history: &[Progress],
-    permeability: impl Fn(Real) -> Real,
-) -> anyhow::Result<()> {
-    let mut text = String::from("iteration,relative_residual,darcy_velocity,permeability_m2\n");
-    for p in history {
-        let (u, k) = p
-            .darcy_velocity
-            .map_or((String::new(), String::new()), |u| {
-                (format!("{u:.9e}"), format!("{:.9e}", permeability(u)))
-            });
-        text.push_str(&format!("{},{:.6e},{u},{k}\n", p.iteration, p.residual));
-    }
-    write_bytes_atomic(path, text.as_bytes())?;
-    Ok(())
-}
-
-fn write_history(path: &Path, samples: &[Sample]) -> anyhow::Result<()> {
-    let mut text = String::from("step,time,darcy_velocity,kinetic_energy,max_density_error\n");
-    for s in samples {
-        text.push_str(&format!(
-            "{},{:.9e},{:.9e},{:.9e},{:.6e}\n",
-            s.step, s.time, s.darcy_velocity, s.kinetic_energy, s.max_density_error
-        ));
-    }
-    write_bytes_atomic(path, text.as_bytes())?;
-    Ok(())
-}
-
 /// State file of a flow run: the snapshot plus the run parameters.
 fn write_state<const D: usize>(
     path: &Path,
     scene: &Scene<D>,
     snap: &Snapshot<D>,
-    params: &crate::solvers::flow::FlowParams<D>,
+    params: &FlowParams<D>,
     axis: usize,
 ) -> anyhow::Result<()> {
     let attrs = [

@@ -5,7 +5,7 @@ use crate::io::image::{read_image, ImageSource, RawDtype, RawImage};
 use crate::kernel::{Kernel, KernelKind};
 use crate::math::{axis_name, Domain, Real, Vector};
 use crate::mesh::{build_scene, MeshParams, RelaxParams};
-use crate::solvers::flow::DEFAULT_PAIR_CUTOFF;
+use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use crate::{info, io};
 use anyhow::{bail, Context};
 use std::path::{Path, PathBuf};

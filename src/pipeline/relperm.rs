@@ -1,24 +1,32 @@
 //! `porekit relperm`: scene -> two-phase SPH -> relative permeability, residual saturation,
 //! recovery factor (relperm.json, relperm.csv, kr and recovery plots, optional .pvd series).
 
+use crate::analysis::relperm::{
+    displacement_kr_warnings, kr_crossings, recovery_factor, steady_state_kr_warnings,
+    wetting_saturation, KrCrossing,
+};
+use crate::analysis::{darcy_permeability, millidarcy, Section};
 use crate::io::plot::{write_plot, Plot, Series, Style};
 use crate::io::scene_file::{read_scene, read_scene_dim};
-use crate::io::vtk::{write_pvd, write_vtu};
+use crate::io::table::{write_relperm_csv, RelpermRow};
+use crate::io::vtk::VtuSeries;
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Real};
 use crate::mesh::drop_solid_beyond;
-use crate::pipeline::flow::MILLIDARCY;
+use crate::physics::Fluid;
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
-use crate::solvers::flow::{plan_run, FlowSolver, RunSpec};
+use crate::solvers::integrator::{FlowSolver, StepTimings, TwoPhaseSolver};
+use crate::solvers::plan::{
+    displacement_window, plan_run, plan_two_phase, steady_state_window, RunSpec, TwoPhaseSpec,
+};
 use crate::solvers::relperm::{
-    displacement_phases, kr_crossings, plan_two_phase, run_displacement, run_steady_state,
-    section_pore_length, wetting_first_phases, Fluid, Section, TwoPhaseSample, TwoPhaseSpec,
+    displacement_phases, run_displacement, run_steady_state, wetting_first_phases, TwoPhaseSample,
 };
 use crate::{info, warn};
 use anyhow::{bail, Context};
-use serde_json::json;
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -108,26 +116,140 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
     info!(
         "section permeability k = {:.4e} m^2 = {:.4e} mD (single phase)",
         k,
-        k / MILLIDARCY
+        millidarcy(k)
     );
-    let result = match s.process {
-        Process::SteadyState => steady_state(s, &scene, &section, k)?,
-        _ => displacement(s, &scene, &section, k)?,
+    let mut result = match s.process {
+        Process::SteadyState => steady_state(s, &scene, &section, k, start)?,
+        _ => displacement(s, &scene, &section, k, start)?,
     };
-    let mut result = result;
-    if let (Some(w), Some(list)) = (kernel_warning, result["warnings"].as_array_mut()) {
-        list.push(json!(w));
-    }
-    let wall = start.elapsed().as_secs_f64();
-    result["wall_seconds"] = json!(wall);
-    if let Some(steps) = result["steps"].as_u64() {
-        result["particle_steps_per_second"] =
-            json!(scene.particles.n_fluid as Real * steps as Real / wall);
-    }
+    result.warnings.extend(kernel_warning);
     let path = s.output.join("relperm.json");
-    write_bytes_atomic(&path, serde_json::to_string_pretty(&result)?.as_bytes())?;
+    // Through a `Value`, whose map writes the keys in sorted order.
+    let json = serde_json::to_value(&result)?;
+    write_bytes_atomic(&path, serde_json::to_string_pretty(&json)?.as_bytes())?;
     info!("wrote {}", path.display());
     Ok(())
+}
+
+/// What relperm.json reports: the keys of every process, then the process's own.
+#[derive(Serialize)]
+struct RelpermResult {
+    process: &'static str,
+    contact_angle_deg: Real,
+    /// The phase the contact angle is measured through.
+    contact_angle_through: &'static str,
+    /// `mu U / sigma` of the final flow (the largest over a steady-state run's points).
+    capillary_number: Real,
+    viscosity_ratio: Real,
+    density_ratio: Real,
+    kr_crossing: Option<KrCrossing>,
+    converged: bool,
+    /// Single-phase permeability of the section.
+    permeability_m2: Real,
+    #[serde(rename = "permeability_mD")]
+    permeability_md: Real,
+    warnings: Vec<String>,
+    wall_seconds: Real,
+    #[serde(flatten)]
+    by_process: ProcessResult,
+}
+
+#[derive(Serialize)]
+#[serde(untagged)]
+enum ProcessResult {
+    Displacement(DisplacementResult),
+    SteadyState(SteadyStateResult),
+}
+
+/// The keys of a drainage or imbibition.
+#[derive(Serialize)]
+struct DisplacementResult {
+    /// The capillary number the drive was chosen for (none with a given acceleration).
+    capillary_number_target: Option<Real>,
+    /// Wetting saturation of the section at the start.
+    initial_saturation: Real,
+    /// Saturation of the displaced phase at the end.
+    residual_saturation: Real,
+    residual_phase: &'static str,
+    final_saturation_wetting: Real,
+    recovery_factor: Real,
+    breakthrough_time: Option<Real>,
+    steps: usize,
+    step_seconds: StepTimings,
+    neighbor_builds: usize,
+    wall_field_fits: Real,
+    simulated_time: Real,
+    body_acceleration_m_s2: Real,
+    sound_speed_m_s: Real,
+    interfacial_tension_n_m: Real,
+    particles_fluid: usize,
+    particles_solid: usize,
+    particle_steps_per_second: Real,
+}
+
+/// A key of every relperm.json that a steady-state run has no value for (written as null).
+#[derive(Serialize)]
+struct NotMeasured;
+
+/// The keys of a steady-state run.
+#[derive(Serialize)]
+struct SteadyStateResult {
+    initial_saturation: NotMeasured,
+    residual_saturation: NotMeasured,
+    recovery_factor: NotMeasured,
+    breakthrough_time: NotMeasured,
+    points: Vec<SteadyStatePoint>,
+}
+
+/// One saturation of a steady-state run.
+#[derive(Serialize)]
+struct SteadyStatePoint {
+    saturation_wetting: Real,
+    kr_wetting: Real,
+    kr_nonwetting: Real,
+    flux_wetting_m_s: Real,
+    flux_nonwetting_m_s: Real,
+    converged: bool,
+    steps: usize,
+    step_seconds: StepTimings,
+    capillary_number: Real,
+}
+
+/// The parts every process reports.
+struct Outcome {
+    capillary_number: Real,
+    kr_crossing: Option<KrCrossing>,
+    converged: bool,
+    warnings: Vec<String>,
+}
+
+impl RelpermResult {
+    fn new(
+        s: &RelpermSettings,
+        k: Real,
+        outcome: Outcome,
+        by_process: ProcessResult,
+        start: Instant,
+    ) -> Self {
+        Self {
+            process: s.process.name(),
+            contact_angle_deg: s.contact_angle_deg,
+            contact_angle_through: match by_process {
+                ProcessResult::Displacement(_) => "invading phase",
+                ProcessResult::SteadyState(_) => "wetting phase",
+            },
+            capillary_number: outcome.capillary_number,
+            viscosity_ratio: s.nonwetting.viscosity / s.wetting.viscosity,
+            density_ratio: s.nonwetting.density / s.wetting.density,
+            kr_crossing: outcome.kr_crossing,
+            converged: outcome.converged,
+            permeability_m2: k,
+            permeability_md: millidarcy(k),
+            warnings: outcome.warnings,
+            wall_seconds: start.elapsed().as_secs_f64(),
+            by_process,
+        }
+    }
 }
 
 /// Kernel support (spacings) below which contact lines pin: the Lucas-Washburn and sessile
@@ -174,7 +296,18 @@ fn single_phase_permeability<const D: usize>(
         warn!("the single-phase reference run did not converge; kr are relative to its last flow rate");
     }
     let g = params.body_acceleration[section.axis];
-    Ok(params.viscosity * section.flux(&solver, None) / (params.density * g))
+    let nf = solver.n_fluid;
+    let flux = section.flux(
+        &solver.positions[..nf],
+        &solver.velocity[..nf],
+        solver.spacing.powi(D as i32),
+    );
+    Ok(darcy_permeability(
+        params.viscosity,
+        params.density,
+        g,
+        flux,
+    ))
 }
 
 /// Roles of the two solver phases for a process: (wetting phase index, fluids[0], fluids[1]).
@@ -209,26 +342,26 @@ fn displacement<const D: usize>(
     scene: &Scene<D>,
     section: &Section,
     k: Real,
-) -> anyhow::Result<serde_json::Value> {
+    start: Instant,
+) -> anyhow::Result<RelpermResult> {
     let (wet, fluids) = roles(s);
     let spec = spec_of(s, fluids);
     let porosity = scene.report.connected_porosity.max(1e-9);
     let params = plan_two_phase(scene, &spec, k, porosity);
-    let g = params.body_acceleration[section.axis];
-    let pore_velocity = k * fluids[0].density * g / (fluids[0].viscosity * porosity);
-    let window = 0.25 * (section.hi - section.lo) / pore_velocity;
+    let g = params.flow.body_acceleration[section.axis];
+    let window = displacement_window(section, &fluids[0], k, porosity, g);
     info!(
         "{}: {} fluid + {} wall particles, g = {:.3e} m/s^2, c = {:.3e} m/s, window {:.3e} s",
         s.process.name(),
         scene.particles.n_fluid,
         scene.particles.n_solid(),
         g,
-        params.sound_speed,
-        window
+        params.flow.sound_speed,
+        window.length
     );
     let mut solver = FlowSolver::with_phases(scene, params, displacement_phases(scene))
         .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
-    let mut frames = Frames::new(s);
+    let mut frames = s.vtk.then(|| VtuSeries::new(&s.output));
     let mut last_good = Snapshot::of(&solver);
     let mut last_print = Instant::now();
     let mut history: Vec<TwoPhaseSample> = Vec::new();
@@ -243,7 +376,7 @@ fn displacement<const D: usize>(
         |sv, smp| {
             last_good = Snapshot::of(sv);
             if history.len().is_multiple_of(FRAME_EVERY) {
-                frames.add(sv);
+                add_frame(&mut frames, sv);
             }
             history.push(smp.clone());
             if last_print.elapsed().as_secs_f64() > 5.0 {
@@ -260,7 +393,10 @@ fn displacement<const D: usize>(
         Err(e) => {
             let state = s.output.join("state.h5");
             write_state(&state, scene, &last_good, &solver)?;
-            write_csv(&s.output.join("relperm.csv"), &history, wet, None)?;
+            write_relperm_csv(
+                &s.output.join("relperm.csv"),
+                &csv_rows(&history, wet, None),
+            )?;
             return Err(NumericsFailure(format!(
                 "the two-phase flow went unstable at step {}: {e}; the last good state (step {}) is in {}",
                 solver.steps,
@@ -270,19 +406,20 @@ fn displacement<const D: usize>(
             .into());
         }
     };
-    frames.add(&solver);
-    frames.finish()?;
+    add_frame(&mut frames, &solver);
+    if let Some(frames) = frames {
+        let (path, count) = frames.finish()?;
+        info!("wrote {} ({count} frames)", path.display());
+    }
     let samples = &outcome.samples;
-    let last = samples.last().unwrap();
+    let last = samples.last().expect("a run has its initial sample");
     // The resident (displaced) phase is 1; it filled the section at the start.
     let initial_resident = 1.0 - samples[0].saturation_0;
     let residual = 1.0 - last.saturation_0;
     let recovery = recovery_factor(initial_resident, last.saturation_0);
-    write_csv(
+    write_relperm_csv(
         &s.output.join("relperm.csv"),
-        samples,
-        wet,
-        Some(initial_resident),
+        &csv_rows(samples, wet, Some(initial_resident)),
     )?;
     write_state(
         &s.output.join("state.h5"),
@@ -292,7 +429,8 @@ fn displacement<const D: usize>(
     )?;
     plots(s, samples, wet, Some(initial_resident))?;
     let total_pore_velocity = (last.flux[0] + last.flux[1]) / porosity;
-    let warnings = kr_warnings(samples, &fluids);
+    let kr: Vec<[Real; 2]> = samples.iter().map(|x| x.kr).collect();
+    let warnings = displacement_kr_warnings(&kr, &fluids);
     for w in &warnings {
         warn!("{w}");
     }
@@ -311,38 +449,38 @@ fn displacement<const D: usize>(
             .breakthrough_time
             .map_or("none".to_string(), |t| format!("t = {t:.4e} s"))
     );
-    let crossing = kr_crossing_json(&kr_crossings(samples), wet, true);
-    let wetting_initial = wetting_saturation(1.0 - initial_resident, wet);
-    Ok(json!({
-        "process": s.process.name(),
-        "contact_angle_deg": s.contact_angle_deg,
-        "contact_angle_through": "invading phase",
-        "capillary_number": fluids[0].viscosity * total_pore_velocity.abs() / s.sigma,
-        "capillary_number_target": if s.acceleration.is_none() { json!(s.capillary_number) } else { json!(null) },
-        "viscosity_ratio": s.nonwetting.viscosity / s.wetting.viscosity,
-        "density_ratio": s.nonwetting.density / s.wetting.density,
-        "initial_saturation": wetting_initial,
-        "residual_saturation": residual,
-        "residual_phase": if wet == 1 { "wetting" } else { "nonwetting" },
-        "final_saturation_wetting": wetting_saturation(last.saturation_0, wet),
-        "recovery_factor": recovery,
-        "breakthrough_time": outcome.breakthrough_time,
-        "kr_crossing": crossing,
-        "converged": outcome.converged,
-        "steps": solver.steps,
-        "step_seconds": solver.timings,
-        "neighbor_builds": solver.neighbor_builds,
-        "wall_field_fits": solver.wall_field_fits(),
-        "simulated_time": solver.time,
-        "permeability_m2": k,
-        "permeability_mD": k / MILLIDARCY,
-        "body_acceleration_m_s2": g,
-        "sound_speed_m_s": solver.params.sound_speed,
-        "interfacial_tension_n_m": s.sigma,
-        "particles_fluid": scene.particles.n_fluid,
-        "particles_solid": scene.particles.n_solid(),
-        "warnings": warnings,
-    }))
+    let crossings = kr_crossings(samples.iter().map(|x| (x.saturation_0, x.kr)));
+    let kr_crossing = KrCrossing::last(&crossings, wet, true);
+    log_crossing(&kr_crossing);
+    let n_fluid = scene.particles.n_fluid;
+    let by_process = ProcessResult::Displacement(DisplacementResult {
+        capillary_number_target: s.acceleration.is_none().then_some(s.capillary_number),
+        initial_saturation: wetting_saturation(1.0 - initial_resident, wet),
+        residual_saturation: residual,
+        residual_phase: if wet == 1 { "wetting" } else { "nonwetting" },
+        final_saturation_wetting: wetting_saturation(last.saturation_0, wet),
+        recovery_factor: recovery,
+        breakthrough_time: outcome.breakthrough_time,
+        steps: solver.steps,
+        step_seconds: solver.timings,
+        neighbor_builds: solver.neighbor_builds,
+        wall_field_fits: solver.wall_field_fits(),
+        simulated_time: solver.time,
+        body_acceleration_m_s2: g,
+        sound_speed_m_s: solver.params.sound_speed,
+        interfacial_tension_n_m: s.sigma,
+        particles_fluid: n_fluid,
+        particles_solid: scene.particles.n_solid(),
+        particle_steps_per_second: n_fluid as Real * solver.steps as Real
+            / start.elapsed().as_secs_f64(),
+    });
+    let outcome = Outcome {
+        capillary_number: fluids[0].viscosity * total_pore_velocity.abs() / s.sigma,
+        kr_crossing,
+        converged: outcome.converged,
+        warnings,
+    };
+    Ok(RelpermResult::new(s, k, outcome, by_process, start))
 }
 
 fn steady_state<const D: usize>(
@@ -350,22 +488,24 @@ fn steady_state<const D: usize>(
     scene: &Scene<D>,
     section: &Section,
     k: Real,
-) -> anyhow::Result<serde_json::Value> {
+    start: Instant,
+) -> anyhow::Result<RelpermResult> {
     let (_, fluids) = roles(s);
     let spec = spec_of(s, fluids);
     let porosity = scene.report.connected_porosity.max(1e-9);
-    let mut rows = Vec::new();
-    let mut points: Vec<TwoPhaseSample> = Vec::new();
+    let mut points = Vec::new();
+    let mut samples: Vec<TwoPhaseSample> = Vec::new();
     let mut all_converged = true;
     let mut warnings = Vec::new();
     // One set of parameters for every saturation: only the phase arrangement changes.
     let params = plan_two_phase(scene, &spec, k, porosity);
-    let g = params.body_acceleration[section.axis];
-    let nu = (fluids[0].viscosity / fluids[0].density).min(fluids[1].viscosity / fluids[1].density);
-    let l = section_pore_length(scene);
-    let window = 0.1 * l * l / nu;
+    let g = params.flow.body_acceleration[section.axis];
+    let window = steady_state_window(scene, &fluids);
     for &sw in &s.saturations {
-        info!("steady state at S_w = {sw}: g = {g:.3e} m/s^2, window {window:.3e} s");
+        info!(
+            "steady state at S_w = {sw}: g = {g:.3e} m/s^2, window {:.3e} s",
+            window.length
+        );
         let phases = wetting_first_phases(scene, sw);
         let mut solver = FlowSolver::with_phases(scene, params.clone(), phases)
             .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
@@ -385,16 +525,12 @@ fn steady_state<const D: usize>(
             ))
         })?;
         all_converged &= out.converged;
-        let sat = out.samples.last().unwrap().saturation_0;
-        for a in 0..2 {
-            if kr_out_of_range(out.kr[a], a, &fluids) {
-                warnings.push(format!(
-                    "kr of phase {} = {:.3} at S_w = {sw} lies outside [0, 1]",
-                    if a == 0 { "wetting" } else { "nonwetting" },
-                    out.kr[a]
-                ));
-            }
-        }
+        let sat = out
+            .samples
+            .last()
+            .expect("a run has its initial sample")
+            .saturation_0;
+        warnings.extend(steady_state_kr_warnings(out.kr, sw, &fluids));
         info!(
             "  S_w = {sat:.4}: kr_w = {:.4}, kr_nw = {:.4} ({} steps{})",
             out.kr[0],
@@ -402,18 +538,19 @@ fn steady_state<const D: usize>(
             solver.steps,
             if out.converged { "" } else { ", NOT converged" }
         );
-        rows.push(json!({
-            "saturation_wetting": sat,
-            "kr_wetting": out.kr[0],
-            "kr_nonwetting": out.kr[1],
-            "flux_wetting_m_s": out.flux[0],
-            "flux_nonwetting_m_s": out.flux[1],
-            "converged": out.converged,
-            "steps": solver.steps,
-            "step_seconds": solver.timings,
-            "capillary_number": fluids[1].viscosity * ((out.flux[0] + out.flux[1]) / porosity).abs() / s.sigma,
-        }));
-        points.push(TwoPhaseSample {
+        points.push(SteadyStatePoint {
+            saturation_wetting: sat,
+            kr_wetting: out.kr[0],
+            kr_nonwetting: out.kr[1],
+            flux_wetting_m_s: out.flux[0],
+            flux_nonwetting_m_s: out.flux[1],
+            converged: out.converged,
+            steps: solver.steps,
+            step_seconds: solver.timings,
+            capillary_number: fluids[1].viscosity * ((out.flux[0] + out.flux[1]) / porosity).abs()
+                / s.sigma,
+        });
+        samples.push(TwoPhaseSample {
             step: solver.steps,
             time: solver.time,
             saturation_0: sat,
@@ -422,119 +559,71 @@ fn steady_state<const D: usize>(
             max_density_error: solver.max_density_error().1,
         });
     }
-    let mut by_saturation = points.clone();
-    by_saturation.sort_by(|a, b| a.saturation_0.total_cmp(&b.saturation_0));
-    let crossing = kr_crossing_json(&kr_crossings(&by_saturation), 0, false);
-    write_csv(&s.output.join("relperm.csv"), &points, 0, None)?;
-    plots(s, &points, 0, None)?;
+    let mut by_saturation: Vec<(Real, [Real; 2])> =
+        samples.iter().map(|x| (x.saturation_0, x.kr)).collect();
+    by_saturation.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let kr_crossing = KrCrossing::last(&kr_crossings(by_saturation), 0, false);
+    log_crossing(&kr_crossing);
+    write_relperm_csv(&s.output.join("relperm.csv"), &csv_rows(&samples, 0, None))?;
+    plots(s, &samples, 0, None)?;
     for w in &warnings {
         warn!("{w}");
     }
-    Ok(json!({
-        "process": s.process.name(),
-        "contact_angle_deg": s.contact_angle_deg,
-        "contact_angle_through": "wetting phase",
-        "viscosity_ratio": s.nonwetting.viscosity / s.wetting.viscosity,
-        "density_ratio": s.nonwetting.density / s.wetting.density,
-        "capillary_number": rows.iter().map(|r| r["capillary_number"].as_f64().unwrap()).fold(0.0, Real::max),
-        "initial_saturation": json!(null),
-        "residual_saturation": json!(null),
-        "recovery_factor": json!(null),
-        "breakthrough_time": json!(null),
-        "kr_crossing": crossing,
-        "converged": all_converged,
-        "permeability_m2": k,
-        "permeability_mD": k / MILLIDARCY,
-        "points": rows,
-        "warnings": warnings,
-    }))
-}
-
-/// The wetting phase's saturation, given phase 0's and which phase (`wet`) wets.
-fn wetting_saturation(s0: Real, wet: u8) -> Real {
-    if wet == 0 {
-        s0
-    } else {
-        1.0 - s0
-    }
-}
-
-/// The kr crossing (`kr_w = kr_nw`) for relperm.json, given the phase-0 saturations of every
-/// crossing and which phase wets: the last crossing, on the wetting phase's saturation and,
-/// for a displacement, on the invading phase's (phase 0; the drainage/imbibition paper draws
-/// its curves against the displacing fluid's saturation), with how many there were (a noisy history crosses
-/// more than once). `null` when the curves do not cross.
-fn kr_crossing_json(crossings: &[Real], wet: u8, displacement: bool) -> serde_json::Value {
-    let Some(&s0) = crossings.last() else {
-        info!("the kr curves do not cross");
-        return json!(null);
+    let outcome = Outcome {
+        capillary_number: points
+            .iter()
+            .map(|p| p.capillary_number)
+            .fold(0.0, Real::max),
+        kr_crossing,
+        converged: all_converged,
+        warnings,
     };
-    let wetting = wetting_saturation(s0, wet);
-    if displacement {
-        info!("kr crossing at S_w = {wetting:.4} (invading-phase saturation {s0:.4})");
-    } else {
-        info!("kr crossing at S_w = {wetting:.4}");
+    let by_process = ProcessResult::SteadyState(SteadyStateResult {
+        initial_saturation: NotMeasured,
+        residual_saturation: NotMeasured,
+        recovery_factor: NotMeasured,
+        breakthrough_time: NotMeasured,
+        points,
+    });
+    Ok(RelpermResult::new(s, k, outcome, by_process, start))
+}
+
+/// The log line of the kr crossing.
+fn log_crossing(crossing: &Option<KrCrossing>) {
+    match crossing {
+        None => info!("the kr curves do not cross"),
+        Some(c) => match c.saturation_invading {
+            Some(s0) => info!(
+                "kr crossing at S_w = {:.4} (invading-phase saturation {s0:.4})",
+                c.saturation_wetting
+            ),
+            None => info!("kr crossing at S_w = {:.4}", c.saturation_wetting),
+        },
     }
-    json!({
-        "saturation_wetting": wetting,
-        "saturation_invading": if displacement { json!(s0) } else { json!(null) },
-        "crossings": crossings.len(),
-    })
 }
 
-/// Whether `kr` of phase `a` lies outside [0, 1] beyond what viscous coupling explains: a
-/// phase more viscous than the other may exceed 1 (lubrication by the less viscous films,
-/// docs/validation.md, *Stratified two-phase slit*). 2 % slack for sampling noise.
-fn kr_out_of_range(kr: Real, a: usize, fluids: &[Fluid; 2]) -> bool {
-    let lubricated = fluids[a].viscosity > fluids[1 - a].viscosity;
-    kr < -0.02 || (kr > 1.02 && !lubricated)
-}
-
-/// Warnings for a displacement whose kr, averaged over the second half, is out of range.
-fn kr_warnings(samples: &[TwoPhaseSample], fluids: &[Fluid; 2]) -> Vec<String> {
-    let mut out = Vec::new();
-    let tail = &samples[samples.len() / 2..];
-    for a in 0..2 {
-        let mean = tail.iter().map(|x| x.kr[a]).sum::<Real>() / tail.len().max(1) as Real;
-        if kr_out_of_range(mean, a, fluids) {
-            out.push(format!(
-                "phase {a}: mean kr over the second half {mean:.3} lies outside [0, 1]"
-            ));
-        }
-    }
-    out
-}
-
-fn write_csv(
-    path: &Path,
+/// The rows of relperm.csv, by wetting (`wet`) and non-wetting phase; with the recovery of
+/// the displaced phase when its initial saturation `initial_resident` is given.
+fn csv_rows(
     samples: &[TwoPhaseSample],
     wet: u8,
     initial_resident: Option<Real>,
-) -> anyhow::Result<()> {
-    let mut text = String::from(
-        "step,time,saturation_wetting,kr_wetting,kr_nonwetting,recovery,flux_wetting,flux_nonwetting,max_density_error\n",
-    );
-    for x in samples {
-        let (w, nw) = (wet as usize, 1 - wet as usize);
-        let sw = wetting_saturation(x.saturation_0, wet);
-        let recovery = initial_resident.map_or(String::new(), |s0| {
-            format!("{:.6}", recovery_factor(s0, x.saturation_0))
-        });
-        text.push_str(&format!(
-            "{},{:.9e},{:.6},{:.6e},{:.6e},{},{:.6e},{:.6e},{:.3e}\n",
-            x.step,
-            x.time,
-            sw,
-            x.kr[w],
-            x.kr[nw],
-            recovery,
-            x.flux[w],
-            x.flux[nw],
-            x.max_density_error
-        ));
-    }
-    write_bytes_atomic(path, text.as_bytes())?;
-    Ok(())
+) -> Vec<RelpermRow> {
+    let (w, nw) = (wet as usize, 1 - wet as usize);
+    samples
+        .iter()
+        .map(|x| RelpermRow {
+            step: x.step,
+            time: x.time,
+            saturation_wetting: wetting_saturation(x.saturation_0, wet),
+            kr_wetting: x.kr[w],
+            kr_nonwetting: x.kr[nw],
+            recovery: initial_resident.map(|s0| recovery_factor(s0, x.saturation_0)),
+            flux_wetting: x.flux[w],
+            flux_nonwetting: x.flux[nw],
+            max_density_error: x.max_density_error,
+        })
+        .collect()
 }
 
 fn plots(
@@ -591,97 +680,26 @@ fn plots(
     Ok(())
 }
 
-/// Recovery factor of the resident phase: `(S_r,0 - S_r) / S_r,0`, with the resident
-/// saturation `S_r = 1 - saturation_0` (phase 0 invades).
-fn recovery_factor(initial_resident: Real, saturation_0: Real) -> Real {
-    (initial_resident - (1.0 - saturation_0)) / initial_resident.max(1e-12)
-}
-
 fn write_state<const D: usize>(
     path: &Path,
     scene: &Scene<D>,
     snap: &Snapshot<D>,
-    s: &FlowSolver<D>,
+    s: &TwoPhaseSolver<D>,
 ) -> anyhow::Result<()> {
     let attrs = [("sound_speed_m_s", AttrValue::F64(s.params.sound_speed))];
     state::write_state(path, scene, snap, &attrs)
 }
 
-/// The `.pvd` time series of the phase field (with --vtk).
-struct Frames {
-    dir: Option<PathBuf>,
-    entries: Vec<(f64, String)>,
-    error: Option<anyhow::Error>,
-}
-
-impl Frames {
-    fn new(s: &RelpermSettings) -> Self {
-        Self {
-            dir: s.vtk.then(|| s.output.clone()),
-            entries: Vec::new(),
-            error: None,
-        }
-    }
-
-    fn add<const D: usize>(&mut self, s: &FlowSolver<D>) {
-        let Some(dir) = &self.dir else { return };
-        if self.error.is_some() {
-            return;
-        }
-        let name = format!("series/frame_{:05}.vtu", self.entries.len());
-        let snap = Snapshot::of(s);
-        let positions = flatten(&snap.positions);
-        let velocity = flatten(&snap.velocity);
-        let fields = [
-            ("phase", FieldRef::U8(&snap.phase)),
-            ("velocity", FieldRef::Vector(&velocity)),
-            ("pressure", FieldRef::Scalar(&snap.pressure)),
-        ];
-        let result = std::fs::create_dir_all(dir.join("series"))
-            .map_err(anyhow::Error::from)
-            .and_then(|_| write_vtu(&dir.join(&name), D, &positions, &fields).map_err(Into::into));
-        match result {
-            Ok(()) => self.entries.push((s.time, name)),
-            Err(e) => self.error = Some(e),
-        }
-    }
-
-    fn finish(self) -> anyhow::Result<()> {
-        if let Some(e) = self.error {
-            return Err(e);
-        }
-        if let Some(dir) = &self.dir {
-            let path = dir.join("series.pvd");
-            write_pvd(&path, &self.entries)?;
-            info!("wrote {} ({} frames)", path.display(), self.entries.len());
-        }
-        Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn sat(j: &serde_json::Value, key: &str) -> Real {
-        j[key].as_f64().unwrap()
-    }
-
-    /// The crossing is reported on the wetting phase's saturation and, for a displacement, on
-    /// the invading phase's (phase 0): complements when the non-wetting phase invades
-    /// (drainage, `wet = 1`), equal when the wetting phase does (imbibition).
-    #[test]
-    fn crossing_is_reported_on_both_saturations() {
-        let drainage = kr_crossing_json(&[0.3, 0.42], 1, true);
-        assert_eq!(drainage["crossings"], 2, "{drainage}");
-        assert!((sat(&drainage, "saturation_invading") - 0.42).abs() < 1e-15);
-        assert!((sat(&drainage, "saturation_wetting") - 0.58).abs() < 1e-15);
-        let imbibition = kr_crossing_json(&[0.42], 0, true);
-        assert_eq!(sat(&imbibition, "saturation_wetting"), 0.42);
-        assert_eq!(sat(&imbibition, "saturation_invading"), 0.42);
-        let steady = kr_crossing_json(&[0.42], 0, false);
-        assert_eq!(sat(&steady, "saturation_wetting"), 0.42);
-        assert!(steady["saturation_invading"].is_null(), "{steady}");
-        assert!(kr_crossing_json(&[], 1, true).is_null());
-    }
+/// Add the solver's phase field to the series (with --vtk).
+fn add_frame<const D: usize>(series: &mut Option<VtuSeries>, s: &TwoPhaseSolver<D>) {
+    let Some(series) = series else { return };
+    let snap = Snapshot::of(s);
+    let positions = flatten(&snap.positions);
+    let velocity = flatten(&snap.velocity);
+    let fields = [
+        ("phase", FieldRef::U8(&snap.phase)),
+        ("velocity", FieldRef::Vector(&velocity)),
+        ("pressure", FieldRef::Scalar(&snap.pressure)),
+    ];
+    series.add(s.time, D, &positions, &fields);
 }

@@ -5,7 +5,8 @@ use crate::io::scene_file::write_scene_with_fields;
 use crate::io::{AttrValue, FieldRef};
 use crate::math::{Real, Vector};
 use crate::scene::Scene;
-use crate::solvers::flow::FlowSolver;
+use crate::solvers::integrator::FlowSolver;
+use crate::solvers::model::Model;
 use std::path::Path;
 
 /// Phase written for solid particles (fluid particles carry 0 or 1).
@@ -24,7 +25,7 @@ pub struct Snapshot<const D: usize> {
 }
 
 impl<const D: usize> Snapshot<D> {
-    pub fn of(s: &FlowSolver<D>) -> Self {
+    pub fn of<M: Model<D>>(s: &FlowSolver<D, M>) -> Self {
         Self {
             step: s.steps,
             time: s.time,
@@ -38,8 +39,8 @@ impl<const D: usize> Snapshot<D> {
 }
 
 /// Phase of every particle of a solver (see [`Snapshot::phase`]), in the scene's order.
-pub fn all_phases<const D: usize>(s: &FlowSolver<D>) -> Vec<u8> {
-    let mut phase = s.in_scene_order(&s.phase);
+pub fn all_phases<const D: usize, M: Model<D>>(s: &FlowSolver<D, M>) -> Vec<u8> {
+    let mut phase = s.in_scene_order(s.model.phases());
     phase.resize(s.n_fluid, 0);
     phase.resize(s.positions.len(), SOLID_PHASE);
     phase

@@ -1,9 +1,20 @@
-//! Time integration and run control: single-phase flow to steady state, two-phase
-//! displacement and steady-state relative permeability.
+//! The solvers of a flow run and their control.
+//!
+//! - Lagrangian WCSPH: [`params`] (what a run is given), [`plan`] (from the user's spec and the
+//!   scene to the parameters, one sound-speed rule), [`model`] (single- or two-phase, as a
+//!   type), [`integrator`] (the step), [`sampler`] (the windowed run to steady state), and
+//!   the protocols on it: [`flow`] (single phase) and [`relperm`] (displacement, steady-state
+//!   relative permeability).
+//! - Steady Stokes: [`steady`] (particles frozen, the linear system solved by [`krylov`]).
 
 pub mod flow;
+pub mod integrator;
 pub mod krylov;
+pub mod model;
+pub mod params;
+pub mod plan;
 pub mod relperm;
+pub mod sampler;
 pub mod steady;
 
 /// Which solver computes a single-phase permeability.

@@ -62,7 +62,7 @@ pub fn two_phase_slit_2d(
         kernel: Kernel::new(kernel, ratio * dx, 2),
         flow_axis: 0,
         relax: RelaxParams::default(),
-        solid_reach: porekit::solvers::flow::DEFAULT_PAIR_CUTOFF * dx,
+        solid_reach: porekit::physics::pairforce::DEFAULT_PAIR_CUTOFF * dx,
     };
     let slit = Slit {
         axis: 1,

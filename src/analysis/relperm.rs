@@ -1,0 +1,160 @@
+//! Relative permeability, its crossing, recovery and the range checks of the kr curves.
+//!
+//! Relative permeability (Mohammadi et al., eq. 14): `k_r,a = mu_a U_a / (rho_a g k)`, with
+//! `U_a` the superficial velocity of phase `a` over the section and `k` the single-phase
+//! permeability of the same section. Phase 0 is the invading phase of a displacement and the
+//! wetting phase of a steady-state run; `wet` names the phase that wets.
+
+use crate::math::Real;
+use crate::physics::Fluid;
+
+/// Relative permeabilities from phase fluxes: `k_r,a = mu_a U_a / (rho_a g k)`.
+pub fn relative_permeability(flux: [Real; 2], fluids: &[Fluid; 2], g: Real, k: Real) -> [Real; 2] {
+    [0, 1].map(|a| fluids[a].viscosity * flux[a] / (fluids[a].density * g * k))
+}
+
+/// Phase-0 saturations where the two relative permeabilities are equal along `points`
+/// (`(saturation_0, kr)`, in time order for a displacement, in saturation order for steady
+/// state): at each sign change of `kr_0 - kr_1`, interpolated linearly between the two points
+/// around it.
+pub fn kr_crossings(points: impl IntoIterator<Item = (Real, [Real; 2])>) -> Vec<Real> {
+    let points: Vec<_> = points.into_iter().collect();
+    points
+        .windows(2)
+        .filter_map(|w| {
+            let ((s_a, kr_a), (s_b, kr_b)) = (w[0], w[1]);
+            let (a, b) = (kr_a[0] - kr_a[1], kr_b[0] - kr_b[1]);
+            (a * b < 0.0).then(|| {
+                let f = a / (a - b);
+                s_a + f * (s_b - s_a)
+            })
+        })
+        .collect()
+}
+
+/// The wetting phase's saturation, given phase 0's and which phase (`wet`) wets.
+pub fn wetting_saturation(s0: Real, wet: u8) -> Real {
+    if wet == 0 {
+        s0
+    } else {
+        1.0 - s0
+    }
+}
+
+/// The kr crossing (`kr_w = kr_nw`) as relperm.json reports it.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct KrCrossing {
+    /// The wetting phase's saturation at the last crossing.
+    pub saturation_wetting: Real,
+    /// The invading phase's saturation there (displacements; the drainage/imbibition paper
+    /// draws its curves against the displacing fluid's saturation).
+    pub saturation_invading: Option<Real>,
+    /// How many crossings there were (a noisy history crosses more than once).
+    pub crossings: usize,
+}
+
+impl KrCrossing {
+    /// From the phase-0 saturations of every crossing ([`kr_crossings`]), which phase wets,
+    /// and whether phase 0 invaded; `None` when the curves do not cross.
+    pub fn last(crossings: &[Real], wet: u8, displacement: bool) -> Option<Self> {
+        let &s0 = crossings.last()?;
+        Some(Self {
+            saturation_wetting: wetting_saturation(s0, wet),
+            saturation_invading: displacement.then_some(s0),
+            crossings: crossings.len(),
+        })
+    }
+}
+
+/// Recovery factor of the resident phase: `(S_r,0 - S_r) / S_r,0`, with the resident
+/// saturation `S_r = 1 - saturation_0` (phase 0 invades).
+pub fn recovery_factor(initial_resident: Real, saturation_0: Real) -> Real {
+    (initial_resident - (1.0 - saturation_0)) / initial_resident.max(1e-12)
+}
+
+/// Whether `kr` of phase `a` lies outside [0, 1] beyond what viscous coupling explains: a
+/// phase more viscous than the other may exceed 1 (lubrication by the less viscous films,
+/// docs/validation.md, *Stratified two-phase slit*). 2 % slack for sampling noise.
+pub fn kr_out_of_range(kr: Real, a: usize, fluids: &[Fluid; 2]) -> bool {
+    let lubricated = fluids[a].viscosity > fluids[1 - a].viscosity;
+    kr < -0.02 || (kr > 1.02 && !lubricated)
+}
+
+/// Warnings for a displacement whose kr history (`kr` per sample, in time order), averaged
+/// over the second half, is out of range.
+pub fn displacement_kr_warnings(kr: &[[Real; 2]], fluids: &[Fluid; 2]) -> Vec<String> {
+    let tail = &kr[kr.len() / 2..];
+    (0..2)
+        .filter_map(|a| {
+            let mean = tail.iter().map(|x| x[a]).sum::<Real>() / tail.len().max(1) as Real;
+            kr_out_of_range(mean, a, fluids).then(|| {
+                format!("phase {a}: mean kr over the second half {mean:.3} lies outside [0, 1]")
+            })
+        })
+        .collect()
+}
+
+/// Warnings for a steady-state point at wetting saturation `sw` (phase 0 wets) whose kr is
+/// out of range.
+pub fn steady_state_kr_warnings(kr: [Real; 2], sw: Real, fluids: &[Fluid; 2]) -> Vec<String> {
+    (0..2)
+        .filter(|&a| kr_out_of_range(kr[a], a, fluids))
+        .map(|a| {
+            format!(
+                "kr of phase {} = {:.3} at S_w = {sw} lies outside [0, 1]",
+                if a == 0 { "wetting" } else { "nonwetting" },
+                kr[a]
+            )
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crossing_interpolates_between_the_points_around_it() {
+        // kr_0 - kr_1 goes -0.3 -> +0.1 between S_0 = 0.2 and 0.4: equal at 0.35.
+        let s = [
+            (0.0, [0.0, 0.0]),
+            (0.2, [0.1, 0.4]),
+            (0.4, [0.3, 0.2]),
+            (0.6, [0.5, 0.1]),
+        ];
+        let c = kr_crossings(s);
+        assert_eq!(c.len(), 1, "{c:?}");
+        assert!((c[0] - 0.35).abs() < 1e-12, "{c:?}");
+        // Touching zero (the empty first point) is not a crossing; no change of sign, none.
+        assert!(kr_crossings(s[..2].iter().copied()).is_empty());
+    }
+
+    #[test]
+    fn noisy_history_reports_every_crossing() {
+        let s = [
+            (0.1, [0.0, 0.5]),
+            (0.3, [0.4, 0.2]),
+            (0.35, [0.2, 0.3]),
+            (0.5, [0.6, 0.1]),
+        ];
+        assert_eq!(kr_crossings(s).len(), 3);
+    }
+
+    /// The crossing is reported on the wetting phase's saturation and, for a displacement, on
+    /// the invading phase's (phase 0): complements when the non-wetting phase invades
+    /// (drainage, `wet = 1`), equal when the wetting phase does (imbibition).
+    #[test]
+    fn crossing_is_reported_on_both_saturations() {
+        let drainage = KrCrossing::last(&[0.3, 0.42], 1, true).unwrap();
+        assert_eq!(drainage.crossings, 2, "{drainage:?}");
+        assert!((drainage.saturation_invading.unwrap() - 0.42).abs() < 1e-15);
+        assert!((drainage.saturation_wetting - 0.58).abs() < 1e-15);
+        let imbibition = KrCrossing::last(&[0.42], 0, true).unwrap();
+        assert_eq!(imbibition.saturation_wetting, 0.42);
+        assert_eq!(imbibition.saturation_invading, Some(0.42));
+        let steady = KrCrossing::last(&[0.42], 0, false).unwrap();
+        assert_eq!(steady.saturation_wetting, 0.42);
+        assert_eq!(steady.saturation_invading, None);
+        assert_eq!(KrCrossing::last(&[], 1, true), None);
+    }
+}
