@@ -11,7 +11,7 @@ use porekit::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use porekit::physics::Fluid;
 use porekit::solvers::integrator::{FlowSolver, TwoPhaseSolver};
 use porekit::solvers::plan::{plan_run, plan_two_phase, RunSpec, TwoPhaseSpec};
-use porekit::solvers::relperm::{run_steady_state, wetting_first_phases};
+use porekit::solvers::relperm::{run_steady_state, wetting_first_phases, TwoPhaseControl};
 use porekit::solvers::sampler::Window;
 
 /// Stratified two-phase slit: wetting films of saturation `sw` on both walls of a slit, non-wetting core, viscosity
@@ -58,17 +58,15 @@ fn stratified(sw: Real, m: Real) -> (Real, Real) {
     let params = plan_two_phase(&scene, &spec, k, scene.porosity);
     let mut s = FlowSolver::with_phases(&scene, params, wetting_first_phases(&scene, sw)).unwrap();
     let window = Window::of_length(0.1 * b * b / (m.max(1.0)));
-    let out = run_steady_state(
-        &mut s,
-        &section,
-        &fluids,
+    let ctl = TwoPhaseControl {
+        section,
+        fluids,
         k,
         window,
-        1e-3,
-        100_000,
-        |_, _| {},
-    )
-    .unwrap();
+        tolerance: 1e-3,
+        max_steps: 100_000,
+    };
+    let out = run_steady_state(&mut s, &ctl, |_, _| {}).unwrap();
     eprintln!(
         "sw {sw} m {m}: kr {:?} converged {} steps {}",
         out.kr, out.converged, s.steps

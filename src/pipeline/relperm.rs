@@ -22,7 +22,8 @@ use crate::solvers::plan::{
     displacement_window, plan_run, plan_two_phase, steady_state_window, RunSpec, TwoPhaseSpec,
 };
 use crate::solvers::relperm::{
-    displacement_phases, run_displacement, run_steady_state, wetting_first_phases, TwoPhaseSample,
+    displacement_phases, run_displacement, run_steady_state, wetting_first_phases, TwoPhaseControl,
+    TwoPhaseSample,
 };
 use crate::{info, warn};
 use anyhow::{bail, Context};
@@ -365,29 +366,28 @@ fn displacement<const D: usize>(
     let mut last_good = Snapshot::of(&solver);
     let mut last_print = Instant::now();
     let mut history: Vec<TwoPhaseSample> = Vec::new();
-    let outcome = run_displacement(
-        &mut solver,
-        section,
-        &fluids,
+    let ctl = TwoPhaseControl {
+        section: *section,
+        fluids,
         k,
         window,
-        s.tolerance,
-        s.max_steps,
-        |sv, smp| {
-            last_good = Snapshot::of(sv);
-            if history.len().is_multiple_of(FRAME_EVERY) {
-                add_frame(&mut frames, sv);
-            }
-            history.push(smp.clone());
-            if last_print.elapsed().as_secs_f64() > 5.0 {
-                last_print = Instant::now();
-                info!(
-                    "  step {:>8}  t = {:.4e} s  S_invading = {:.4}  kr = {:.3} / {:.3}",
-                    smp.step, smp.time, smp.saturation_0, smp.kr[0], smp.kr[1]
-                );
-            }
-        },
-    );
+        tolerance: s.tolerance,
+        max_steps: s.max_steps,
+    };
+    let outcome = run_displacement(&mut solver, &ctl, |sv, smp| {
+        last_good = Snapshot::of(sv);
+        if history.len().is_multiple_of(FRAME_EVERY) {
+            add_frame(&mut frames, sv);
+        }
+        history.push(smp.clone());
+        if last_print.elapsed().as_secs_f64() > 5.0 {
+            last_print = Instant::now();
+            info!(
+                "  step {:>8}  t = {:.4e} s  S_invading = {:.4}  kr = {:.3} / {:.3}",
+                smp.step, smp.time, smp.saturation_0, smp.kr[0], smp.kr[1]
+            );
+        }
+    });
     let outcome = match outcome {
         Ok(o) => o,
         Err(e) => {
@@ -501,6 +501,14 @@ fn steady_state<const D: usize>(
     let params = plan_two_phase(scene, &spec, k, porosity);
     let g = params.flow.body_acceleration[section.axis];
     let window = steady_state_window(scene, &fluids);
+    let ctl = TwoPhaseControl {
+        section: *section,
+        fluids,
+        k,
+        window,
+        tolerance: s.tolerance,
+        max_steps: s.max_steps,
+    };
     for &sw in &s.saturations {
         info!(
             "steady state at S_w = {sw}: g = {g:.3e} m/s^2, window {:.3e} s",
@@ -509,17 +517,7 @@ fn steady_state<const D: usize>(
         let phases = wetting_first_phases(scene, sw);
         let mut solver = FlowSolver::with_phases(scene, params.clone(), phases)
             .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
-        let out = run_steady_state(
-            &mut solver,
-            section,
-            &fluids,
-            k,
-            window,
-            s.tolerance,
-            s.max_steps,
-            |_, _| {},
-        )
-        .map_err(|e| {
+        let out = run_steady_state(&mut solver, &ctl, |_, _| {}).map_err(|e| {
             NumericsFailure(format!(
                 "the two-phase flow at S_w = {sw} went unstable: {e}"
             ))

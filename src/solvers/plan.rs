@@ -117,9 +117,10 @@ const VIRIAL_COMPRESSION: Real = 0.03;
 /// What the sound speed of one fluid has to hold: the weakly compressible limits of Morris,
 /// Fox & Zhu (1997) for the flow speed and the body force, with a tolerated density variation
 /// of 1 %, the same for the capillary pressure, and at most 3 % compression by the cohesive
-/// pair virial. Morris et al.'s viscous rule `nu U / (L delta)` is left out: with
-/// `U <= g L^2 / nu`, which holds for the peak speeds used here, it stays below the body-force
-/// rule `g L / delta`.
+/// pair virial. Morris et al.'s viscous rule `c^2 >= nu U / (L delta)` is left out: it stays
+/// below the body-force rule `g L / delta` while `U < g L^2 / nu`, which holds for the
+/// single-phase peak speed `g L^2 / (8 nu)` and for the two-phase one `1.5 k g / (nu phi)`
+/// wherever `k / phi < L^2 / 1.5` (a slit has `L^2 / 12`).
 #[derive(Clone, Copy, Debug)]
 pub struct SoundSpeedRules {
     /// Expected peak speed (m/s).

@@ -31,30 +31,39 @@ pub struct TwoPhaseSample {
     pub max_density_error: Real,
 }
 
-/// Section fluxes, saturation and kr of the solver's state.
-struct Measure<'a> {
-    section: &'a Section,
-    fluids: &'a [Fluid; 2],
+/// What both two-phase protocols measure against and when they stop.
+#[derive(Clone, Copy, Debug)]
+pub struct TwoPhaseControl {
+    /// Where the fluxes, saturations and kr are measured.
+    pub section: Section,
+    /// Phase 0 and phase 1.
+    pub fluids: [Fluid; 2],
     /// Single-phase permeability of the section (m^2).
-    k: Real,
+    pub k: Real,
+    /// The sampling window.
+    pub window: Window,
+    /// Displacement: absolute change of saturation over one window that counts as steady.
+    /// Steady state: relative change of each phase flux.
+    pub tolerance: Real,
+    /// Step cap.
+    pub max_steps: usize,
 }
 
-impl Measure<'_> {
+impl TwoPhaseControl {
+    /// Section fluxes, saturation and kr of the solver's state.
     fn sample<const D: usize>(&self, s: &TwoPhaseSolver<D>) -> TwoPhaseSample {
-        let g = s.params.body_acceleration[self.section.axis];
+        let section = &self.section;
+        let g = s.params.body_acceleration[section.axis];
         let nf = s.n_fluid;
         let (positions, velocity) = (&s.positions[..nf], &s.velocity[..nf]);
         let (volume, phases) = (s.spacing.powi(D as i32), &s.model.phases);
-        let flux = [0, 1].map(|p| {
-            self.section
-                .phase_flux(positions, velocity, volume, phases, p)
-        });
+        let flux = [0, 1].map(|p| section.phase_flux(positions, velocity, volume, phases, p));
         TwoPhaseSample {
             step: s.steps,
             time: s.time,
-            saturation_0: self.section.saturation(positions, phases, 0),
+            saturation_0: section.saturation(positions, phases, 0),
             flux,
-            kr: relative_permeability(flux, self.fluids, g, self.k),
+            kr: relative_permeability(flux, &self.fluids, g, self.k),
             max_density_error: s.max_density_error().1,
         }
     }
@@ -97,8 +106,7 @@ pub struct DisplacementOutcome {
 /// Unsteady displacement from the inlet buffer: steady when the section saturation changed
 /// less than `tolerance` (absolute) over the last window.
 struct Displacement<'a> {
-    measure: Measure<'a>,
-    tolerance: Real,
+    ctl: &'a TwoPhaseControl,
     /// Where the outlet end of the section begins along the axis (m).
     outlet: Real,
     breakthrough: Option<Real>,
@@ -108,7 +116,7 @@ impl<const D: usize> Protocol<D, TwoPhase<D>> for Displacement<'_> {
     type Sample = TwoPhaseSample;
 
     fn sample(&mut self, s: &TwoPhaseSolver<D>) -> TwoPhaseSample {
-        let section = self.measure.section;
+        let section = &self.ctl.section;
         if self.breakthrough.is_none()
             && (0..s.n_fluid).any(|i| {
                 s.model.phases[i] == 0 && {
@@ -119,14 +127,14 @@ impl<const D: usize> Protocol<D, TwoPhase<D>> for Displacement<'_> {
         {
             self.breakthrough = Some(s.time);
         }
-        self.measure.sample(s)
+        self.ctl.sample(s)
     }
 
     fn is_steady(&self, samples: &[TwoPhaseSample], per_window: usize) -> bool {
         let n = samples.len();
         n > per_window
             && (samples[n - 1].saturation_0 - samples[n - 1 - per_window].saturation_0).abs()
-                < self.tolerance
+                < self.ctl.tolerance
     }
 
     /// Inlet reservoir: every fluid particle in the inlet buffer (those the periodic wrap
@@ -135,7 +143,7 @@ impl<const D: usize> Protocol<D, TwoPhase<D>> for Displacement<'_> {
     fn after_step(&mut self, s: &mut TwoPhaseSolver<D>) {
         // Positions are wrapped into the domain, so below the section means in the inlet
         // buffer.
-        let (axis, lo) = (self.measure.section.axis, self.measure.section.lo);
+        let (axis, lo) = (self.ctl.section.axis, self.ctl.section.lo);
         for (p, x) in s.model.phases.iter_mut().zip(&s.positions) {
             if x[axis] < lo {
                 *p = 0;
@@ -145,25 +153,19 @@ impl<const D: usize> Protocol<D, TwoPhase<D>> for Displacement<'_> {
 }
 
 /// Unsteady displacement from the inlet buffer until the section saturation changes less than
-/// `tolerance` over a window (after at least one window), or `max_steps`.
+/// `ctl.tolerance` over a window (after at least one window), or `ctl.max_steps`.
 /// `on_sample` sees every sample (progress, snapshots, VTK frames).
 pub fn run_displacement<const D: usize>(
     s: &mut TwoPhaseSolver<D>,
-    section: &Section,
-    fluids: &[Fluid; 2],
-    k: Real,
-    window: Window,
-    tolerance: Real,
-    max_steps: usize,
+    ctl: &TwoPhaseControl,
     on_sample: impl FnMut(&TwoPhaseSolver<D>, &TwoPhaseSample),
 ) -> Result<DisplacementOutcome, Instability> {
     let mut protocol = Displacement {
-        measure: Measure { section, fluids, k },
-        tolerance,
-        outlet: section.hi - s.spacing * 2.0,
+        ctl,
+        outlet: ctl.section.hi - s.spacing * 2.0,
         breakthrough: None,
     };
-    let run = run_windowed(s, &mut protocol, window, max_steps, on_sample)?;
+    let run = run_windowed(s, &mut protocol, ctl.window, ctl.max_steps, on_sample)?;
     Ok(DisplacementOutcome {
         converged: run.converged,
         breakthrough_time: protocol.breakthrough,
@@ -184,8 +186,7 @@ pub struct SteadyStateOutcome {
 /// Co-current flow at fixed saturation: steady when the window mean of each phase flux
 /// changed less than `tolerance` (relative to the total flux) from the window before.
 struct SteadyState<'a> {
-    measure: Measure<'a>,
-    tolerance: Real,
+    ctl: &'a TwoPhaseControl,
 }
 
 impl SteadyState<'_> {
@@ -202,7 +203,7 @@ impl<const D: usize> Protocol<D, TwoPhase<D>> for SteadyState<'_> {
     type Sample = TwoPhaseSample;
 
     fn sample(&mut self, s: &TwoPhaseSolver<D>) -> TwoPhaseSample {
-        self.measure.sample(s)
+        self.ctl.sample(s)
     }
 
     fn is_steady(&self, samples: &[TwoPhaseSample], w: usize) -> bool {
@@ -213,33 +214,26 @@ impl<const D: usize> Protocol<D, TwoPhase<D>> for SteadyState<'_> {
         let now = Self::window_flux(samples, w);
         let before = [0, 1].map(|a| window_mean(&samples[n - 2 * w..n - w], |x| x.flux[a]));
         let scale = now[0].abs() + now[1].abs();
-        scale > 0.0 && (0..2).all(|a| (now[a] - before[a]).abs() < self.tolerance * scale)
+        scale > 0.0 && (0..2).all(|a| (now[a] - before[a]).abs() < self.ctl.tolerance * scale)
     }
 }
 
 /// Co-current flow at fixed saturation until the window mean of each phase flux changes less
-/// than `tolerance` (relative to the total flux) from the window before, or `max_steps`.
+/// than `ctl.tolerance` (relative to the total flux) from the window before, or
+/// `ctl.max_steps`.
 pub fn run_steady_state<const D: usize>(
     s: &mut TwoPhaseSolver<D>,
-    section: &Section,
-    fluids: &[Fluid; 2],
-    k: Real,
-    window: Window,
-    tolerance: Real,
-    max_steps: usize,
+    ctl: &TwoPhaseControl,
     on_sample: impl FnMut(&TwoPhaseSolver<D>, &TwoPhaseSample),
 ) -> Result<SteadyStateOutcome, Instability> {
-    let mut protocol = SteadyState {
-        measure: Measure { section, fluids, k },
-        tolerance,
-    };
-    let run = run_windowed(s, &mut protocol, window, max_steps, on_sample)?;
-    let flux = SteadyState::window_flux(&run.samples, window.samples);
-    let g = s.params.body_acceleration[section.axis];
+    let mut protocol = SteadyState { ctl };
+    let run = run_windowed(s, &mut protocol, ctl.window, ctl.max_steps, on_sample)?;
+    let flux = SteadyState::window_flux(&run.samples, ctl.window.samples);
+    let g = s.params.body_acceleration[ctl.section.axis];
     Ok(SteadyStateOutcome {
         converged: run.converged,
         flux,
-        kr: relative_permeability(flux, fluids, g, k),
+        kr: relative_permeability(flux, &ctl.fluids, g, ctl.k),
         samples: run.samples,
     })
 }
