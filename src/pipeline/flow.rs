@@ -107,6 +107,20 @@ struct PermeabilityResult {
 }
 
 impl PermeabilityResult {
+    /// A permeability that is not finite and positive is a numerical failure (a drive the
+    /// scheme cannot carry, or a solve that went wrong), never a result.
+    fn require_physical(&self, solver: &str) -> Result<(), NumericsFailure> {
+        let k = self.permeability_m2;
+        if k.is_finite() && k > 0.0 {
+            Ok(())
+        } else {
+            Err(NumericsFailure(format!(
+                "the {solver} run along {} gave a permeability of {k:e} m^2, which is not physical",
+                self.axis
+            )))
+        }
+    }
+
     /// From the Darcy velocity `ud` under the drive `g` along `axis`.
     #[allow(clippy::too_many_arguments)]
     fn new<const D: usize>(
@@ -200,6 +214,12 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     crate::debug!("{dropped} solid particles beyond the kernel reach are not simulated");
     if scene.particles.n_fluid == 0 {
         bail!("{}: the scene has no fluid particles", s.scene.display());
+    }
+    if scene.particles.n_solid() == 0 {
+        bail!(
+            "{}: the scene has no solid particles, so nothing resists the flow and the permeability is unbounded",
+            s.scene.display()
+        );
     }
     let axes: Vec<usize> = match s.axis.as_deref() {
         None => vec![scene.flow_axis],
@@ -403,6 +423,13 @@ fn run_axis<const D: usize>(
     )?;
     let snap = Snapshot::of(&solver);
     write_state(&state_path, scene, &snap, &params, axis)?;
+    core.require_physical("Lagrangian").map_err(|e| {
+        NumericsFailure(format!(
+            "{e} (Mach number {:.2}: lower --acceleration); the last state is in {}",
+            core.mean_pore_velocity / params.sound_speed,
+            state_path.display()
+        ))
+    })?;
     if s.vtk {
         write_flow_vtu(&s.output.join(format!("flow{suffix}.vtu")), scene, &snap)?;
     }
@@ -474,7 +501,6 @@ fn run_axis_steady<const D: usize>(
         out.converged,
         wall,
     );
-    let k = core.permeability_m2;
     // Relative change of k over the last iterations: how settled k is beside the residual.
     let k_change = permeability_change(&history, K_CHANGE_ITERATIONS);
     if !out.converged {
@@ -483,15 +509,12 @@ fn run_axis_steady<const D: usize>(
             stop.max_iterations, out.residual, stop.tolerance
         );
     }
-    if !(k.is_finite() && k > 0.0) {
-        return Err(NumericsFailure(format!(
-            "the steady solve along {} gave a permeability of {k:e} (relative residual {:.2e} after {} iterations)",
-            axis_name(axis),
-            out.residual,
-            out.iterations
+    core.require_physical("steady").map_err(|e| {
+        NumericsFailure(format!(
+            "{e} (relative residual {:.2e} after {} iterations)",
+            out.residual, out.iterations
         ))
-        .into());
-    }
+    })?;
     let n_fluid = scene.particles.n_fluid;
     core.log(&format!(
         "{} iterations, residual {:.2e}",
