@@ -261,11 +261,11 @@ pub struct FarPairs<const D: usize> {
 }
 
 impl<const D: usize> FarPairs<D> {
-    /// Force evaluations per far-pair sum. At 2 the two-phase validation (T1 in 2D and 3D,
-    /// T5, the density-ratio-1000 drop) moved within its noise; at 3, though the outer step
-    /// (3 dt) is still just below half the period of the fastest acoustic mode (about 6 dt at
-    /// the acoustic limit), where impulse schemes resonate, the 3D Young-Laplace drop at
-    /// R = 8 rose 1.7 % and the fitted sigma went from +3.5 % to +8.0 %.
+    /// Force evaluations per far-pair sum. Two keeps the Young–Laplace cases (2D and 3D)
+    /// and the density-ratio-1000 drop of docs/validation.md within their noise; at three the
+    /// outer step (3 dt) nears half the period of the fastest acoustic mode (about 6 dt at the
+    /// acoustic limit), where impulse schemes resonate, and the 3D Young–Laplace drop moves
+    /// (docs/two-phase.md).
     pub const EVERY: usize = 2;
 
     pub fn new(list: HalfList) -> Self {
