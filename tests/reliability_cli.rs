@@ -84,6 +84,16 @@ fn an_output_that_is_an_input_is_refused_and_the_input_kept() {
         !other.exists(),
         "no scene may be written when its VTK output is refused"
     );
+    // A second output in a missing directory: refused before the first is written.
+    let missing = dir.path().join("no-such-dir").join("o.vtu");
+    assert_refused(
+        &mesh(&["-o", s(&other), "--vtk", s(&missing)]),
+        &["no-such-dir", "does not exist"],
+    );
+    assert!(
+        !other.exists(),
+        "no scene may be written when its VTK output cannot be"
+    );
     // The same file through another path.
     let dotted = dir.path().join(".").join("disk.png");
     assert_refused(&mesh(&["-o", s(&dotted)]), &["input"]);

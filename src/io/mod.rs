@@ -94,6 +94,18 @@ pub fn refuse_overwriting_input(
     Ok(())
 }
 
+/// Refuse an output file whose directory does not exist, before any work, so a run with a
+/// mistyped second output does not leave the first one written.
+pub fn require_output_directory(output: &Path) -> Result<(), IoError> {
+    match output.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() && !dir.is_dir() => Err(IoError::write(
+            output,
+            format!("its directory {} does not exist", dir.display()),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// Device and inode of an existing file: equal for every path that reaches it.
 #[derive(PartialEq, Eq)]
 struct FileIdentity(u64, u64);

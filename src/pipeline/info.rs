@@ -77,6 +77,7 @@ pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
 
 pub fn export(file: &Path, output: &Path) -> anyhow::Result<()> {
     crate::io::refuse_overwriting_input(file, [output.to_path_buf()])?;
+    crate::io::require_output_directory(output)?;
     crate::with_dim!(read_scene_dim(file)?, export_dim(file, output))?;
     crate::info!("wrote {}", output.display());
     Ok(())

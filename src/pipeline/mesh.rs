@@ -60,8 +60,13 @@ pub fn run(s: &MeshSettings) -> anyhow::Result<()> {
     let input = match &s.input {
         Input::Image { path, .. } | Input::Packing(path) => path,
     };
-    let outputs = std::iter::once(s.output.clone()).chain(s.vtk.clone());
-    io::refuse_overwriting_input(input, outputs)?;
+    let outputs: Vec<PathBuf> = std::iter::once(s.output.clone())
+        .chain(s.vtk.clone())
+        .collect();
+    io::refuse_overwriting_input(input, outputs.iter().cloned())?;
+    for output in &outputs {
+        io::require_output_directory(output)?;
+    }
     let start = Instant::now();
     match &s.input {
         Input::Image { .. } => {
