@@ -169,7 +169,7 @@ fn steady_state_gives_one_point_per_saturation() {
     let pts = j["points"].as_array().unwrap();
     assert_eq!(pts.len(), 2);
     // (saturation, kr_w, kr_nw) of each point; the saturations are those asked for (the
-    // phases are laid out once and a steady-state run keeps them).
+    // phases are laid out once, so this checks the layout).
     let p: Vec<[f64; 3]> = pts
         .iter()
         .map(|x| {
@@ -179,6 +179,30 @@ fn steady_state_gives_one_point_per_saturation() {
     assert!(
         (p[0][0] - 0.3).abs() < 0.01 && (p[1][0] - 0.7).abs() < 0.01,
         "{p:?}"
+    );
+    // The reported saturation of the last point is the wetting share (phase 0) of the fluid
+    // volume in the written state, counted here independently.
+    let state = out.join("state.h5");
+    let phase = porekit::io::scene_file::read_particle_field(&state, "phase").unwrap();
+    let volume = porekit::io::scene_file::read_particle_field(&state, "volume").unwrap();
+    let fluid = |ph: f64| ph < 2.0;
+    let total: f64 = phase
+        .iter()
+        .zip(&volume)
+        .filter(|(ph, _)| fluid(**ph))
+        .map(|(_, v)| v)
+        .sum();
+    let wetting: f64 = phase
+        .iter()
+        .zip(&volume)
+        .filter(|(ph, _)| **ph == 0.0)
+        .map(|(_, v)| v)
+        .sum();
+    assert!(
+        (wetting / total - p[1][0]).abs() < 1e-9,
+        "state.h5 wetting share {} against reported {}",
+        wetting / total,
+        p[1][0]
     );
     // Each phase flows more where it fills more of the pore space: kr_w rises with S_w and
     // kr_nw falls, so the curves cross between the two points.

@@ -508,6 +508,7 @@ fn steady_state<const D: usize>(
     let params = plan_two_phase(scene, &spec, k, porosity);
     let g = params.flow.body_acceleration[section.axis];
     let window = steady_state_window(scene, &fluids);
+    let state_path = s.output.join("state.h5");
     let ctl = TwoPhaseControl {
         section: *section,
         fluids,
@@ -524,11 +525,21 @@ fn steady_state<const D: usize>(
         let phases = wetting_first_phases(scene, sw);
         let mut solver = FlowSolver::with_phases(scene, params.clone(), phases)
             .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
-        let out = run_steady_state(&mut solver, &ctl, |_, _| {}).map_err(|e| {
-            NumericsFailure(format!(
-                "the two-phase flow at S_w = {sw} went unstable: {e}"
-            ))
-        })?;
+        let mut last_good = Snapshot::of(&solver);
+        let out = match run_steady_state(&mut solver, &ctl, |sv, _| last_good = Snapshot::of(sv)) {
+            Ok(out) => out,
+            Err(e) => {
+                write_state(&state_path, scene, &last_good, &solver)?;
+                return Err(NumericsFailure(format!(
+                    "the two-phase flow at S_w = {sw} went unstable: {e}; the last good state (step {}) is in {}",
+                    last_good.step,
+                    state_path.display()
+                ))
+                .into());
+            }
+        };
+        // The state of the latest saturation (each point overwrites the previous one).
+        write_state(&state_path, scene, &Snapshot::of(&solver), &solver)?;
         all_converged &= out.converged;
         let sat = out
             .samples
