@@ -4,11 +4,10 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use porekit::geometry::edt::{signed_distance, squared_distance_periodic};
-use porekit::geometry::primitives::Slit;
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Vector};
 use porekit::neighbors::NeighborList;
-use porekit::seeding::{build_scene, MeshParams, RelaxParams};
+use porekit::seeding::SlitScene;
 use porekit::solvers::integrator::FlowSolver;
 use porekit::solvers::plan::{plan_run, RunSpec};
 
@@ -51,33 +50,7 @@ fn neighbor_search(c: &mut Criterion) {
 
 /// A 3D slab of the given lateral size, spacing 1, aperture 12.
 fn slab(length: f64) -> porekit::scene::Scene<3> {
-    let domain = Domain::new(
-        Vector::<3>::zeros(),
-        Vector::<3>::new(length, 12.0, length),
-        [true, false, true],
-    );
-    let params = MeshParams {
-        domain,
-        spacing: 1.0,
-        kernel: Kernel::new(KernelKind::WendlandC2, 1.3, 3),
-        flow_axis: 0,
-        relax: RelaxParams::default(),
-        solid_reach: 0.0,
-    };
-    build_scene(
-        &Slit {
-            axis: 1,
-            lo: 0.0,
-            hi: 12.0,
-        },
-        &params,
-        1.0,
-        None,
-        0,
-        String::new(),
-    )
-    .unwrap()
-    .0
+    SlitScene::new(12.0, length, 1.0).build().unwrap()
 }
 
 fn flow_step(c: &mut Criterion) {

@@ -14,11 +14,9 @@
 //! and prints a markdown table. Wall time is measured around mesh + flow (for the arrays:
 //! both `porekit` processes, file output included).
 
-use porekit::geometry::primitives::Slit;
 use porekit::io::image::{write_png, write_tiff_stack, RawImage};
 use porekit::kernel::{Kernel, KernelKind};
-use porekit::math::{Domain, Vector};
-use porekit::seeding::{build_scene, MeshParams, RelaxParams};
+use porekit::seeding::SlitScene;
 use porekit::solvers::integrator::FlowSolver;
 use porekit::solvers::plan::{plan_run, RunSpec};
 use std::fmt::Write as _;
@@ -102,19 +100,6 @@ fn slit(n: usize) -> Row {
         .into_iter()
         .fold(0.0, f64::max)
         .ceil();
-    let domain = Domain::new(
-        Vector::<2>::zeros(),
-        Vector::<2>::new(cells * dx, SLIT_B),
-        [true, false],
-    );
-    let params = MeshParams {
-        domain,
-        spacing: dx,
-        kernel,
-        flow_axis: 0,
-        relax: RelaxParams::default(),
-        solid_reach: 0.0,
-    };
     let spec = RunSpec {
         density: 1.0,
         viscosity: SLIT_NU,
@@ -122,13 +107,12 @@ fn slit(n: usize) -> Row {
         ..RunSpec::default()
     };
     let start = Instant::now();
-    let geometry = Slit {
-        axis: 1,
-        lo: 0.0,
-        hi: SLIT_B,
-    };
-    let (scene, _) = build_scene(&geometry, &params, 1.0, None, 0, "slit".into())
-        .unwrap_or_else(|e| panic!("slit mesh at n = {n}: {e}"));
+    let scene = SlitScene {
+        smoothing_ratio: ratio,
+        ..SlitScene::new(SLIT_B, cells * dx, dx)
+    }
+    .build::<2>()
+    .unwrap_or_else(|e| panic!("slit mesh at n = {n}: {e}"));
     let (flow, ctl) = plan_run(&scene, &spec, 0);
     let mut solver = FlowSolver::new(&scene, flow)
         .unwrap_or_else(|e| panic!("slit flow set-up at n = {n}: {e}"));

@@ -11,11 +11,9 @@
 //!   densities and viscosities, sigma 0.01, 90 degrees), pair forces on, two sweeps (as
 //!   `porekit relperm`).
 
-use porekit::geometry::primitives::Slit;
-use porekit::kernel::{Kernel, KernelKind};
-use porekit::math::{Domain, Real, Vector};
+use porekit::math::Real;
 use porekit::physics::pairforce::DEFAULT_PAIR_CUTOFF;
-use porekit::seeding::{build_scene, MeshParams, RelaxParams};
+use porekit::seeding::SlitScene;
 use porekit::solvers::integrator::FlowSolver;
 use porekit::solvers::model::Model;
 use porekit::solvers::params::{Interface, Sweeps, TwoPhaseParams};
@@ -23,27 +21,14 @@ use porekit::solvers::plan::{plan_run, RunSpec};
 use std::time::Instant;
 
 fn run<const D: usize>(length: Real, aperture: Real, steps: usize, g: Real, mode: &str) {
-    let mut max = Vector::<D>::repeat(length);
-    max[1] = aperture;
-    let mut periodic = [true; D];
-    periodic[1] = false;
-    let domain = Domain::new(Vector::<D>::zeros(), max, periodic);
     let two_phase = mode == "two-phase";
-    let params = MeshParams {
-        domain,
-        spacing: 1.0,
-        kernel: Kernel::new(KernelKind::WendlandC2, 1.3, D),
-        flow_axis: 0,
-        relax: RelaxParams::default(),
+    let scene = SlitScene {
         // Two-phase walls carry the adhesion to the pair-force reach.
         solid_reach: if two_phase { DEFAULT_PAIR_CUTOFF } else { 0.0 },
-    };
-    let slit = Slit {
-        axis: 1,
-        lo: 0.0,
-        hi: aperture,
-    };
-    let (scene, _) = build_scene(&slit, &params, 1.0, None, 0, String::new()).unwrap();
+        ..SlitScene::new(aperture, length, 1.0)
+    }
+    .build::<D>()
+    .unwrap();
     let spec = RunSpec {
         density: 1.0,
         viscosity: 0.25,

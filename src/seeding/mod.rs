@@ -287,6 +287,59 @@ pub fn build_particles<const D: usize>(
     })
 }
 
+/// A plane slit without files: pore between `y = 0` and `y = aperture` (solid outside), periodic
+/// with edge `length` along every other axis, flow along x. The plane Poiseuille geometry of the
+/// validation cases, the benchmarks and the examples.
+#[derive(Clone, Copy, Debug)]
+pub struct SlitScene {
+    /// Pore width (m).
+    pub aperture: Real,
+    /// Periodic edge along the other axes (m).
+    pub length: Real,
+    /// Particle spacing (m).
+    pub spacing: Real,
+    pub kernel: crate::kernel::KernelKind,
+    /// Smoothing length over the spacing.
+    pub smoothing_ratio: Real,
+    /// Depth to which solid is kept beyond the kernel reach (m); 0 for single phase.
+    pub solid_reach: Real,
+}
+
+impl SlitScene {
+    /// Single phase, Wendland C2 at h = 1.3 spacings.
+    pub fn new(aperture: Real, length: Real, spacing: Real) -> Self {
+        Self {
+            aperture,
+            length,
+            spacing,
+            kernel: crate::kernel::KernelKind::WendlandC2,
+            smoothing_ratio: 1.3,
+            solid_reach: 0.0,
+        }
+    }
+
+    pub fn build<const D: usize>(&self) -> Result<Scene<D>, MeshError> {
+        let mut max = Vector::<D>::repeat(self.length);
+        max[1] = self.aperture;
+        let mut periodic = [true; D];
+        periodic[1] = false;
+        let params = MeshParams {
+            domain: Domain::new(Vector::<D>::zeros(), max, periodic),
+            spacing: self.spacing,
+            kernel: Kernel::new(self.kernel, self.smoothing_ratio * self.spacing, D),
+            flow_axis: 0,
+            relax: RelaxParams::default(),
+            solid_reach: self.solid_reach,
+        };
+        let slit = crate::geometry::primitives::Slit {
+            axis: 1,
+            lo: 0.0,
+            hi: self.aperture,
+        };
+        Ok(build_scene(&slit, &params, 1.0, None, 0, "slit".into())?.0)
+    }
+}
+
 /// Build a complete scene (no file involved) from a level set: used by `porekit mesh` and
 /// by validation cases with analytic geometry.
 pub fn build_scene<const D: usize>(

@@ -592,10 +592,8 @@ impl<const D: usize, M: Model<D>> FlowSolver<D, M> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::primitives::Slit;
-    use crate::kernel::KernelKind;
     use crate::neighbors::naive_neighbors;
-    use crate::seeding::{build_scene, MeshParams, RelaxParams};
+    use crate::seeding::SlitScene;
     use crate::solvers::plan::{plan_run, RunSpec};
 
     /// The lists are rebuilt once some particle has moved half the skin from its place at the
@@ -603,25 +601,7 @@ mod tests {
     /// neighbours rush at each other.
     #[test]
     fn lists_hold_every_pair_within_the_support_between_rebuilds() {
-        let domain = Domain::new(
-            Vector::<2>::zeros(),
-            Vector::<2>::new(16.0, 8.0),
-            [true, false],
-        );
-        let params = MeshParams {
-            domain,
-            spacing: 1.0,
-            kernel: Kernel::new(KernelKind::WendlandC2, 1.3, 2),
-            flow_axis: 0,
-            relax: RelaxParams::default(),
-            solid_reach: 0.0,
-        };
-        let slit = Slit {
-            axis: 1,
-            lo: 0.0,
-            hi: 8.0,
-        };
-        let (scene, _) = build_scene(&slit, &params, 1.0, None, 0, String::new()).unwrap();
+        let scene = SlitScene::new(8.0, 16.0, 1.0).build::<2>().unwrap();
         let spec = RunSpec {
             density: 1.0,
             viscosity: 0.02,

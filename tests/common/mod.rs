@@ -5,37 +5,17 @@ use porekit::geometry::primitives::Slit;
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Real, Vector};
 use porekit::scene::Scene;
-use porekit::seeding::{build_scene, MeshParams, RelaxParams};
+use porekit::seeding::{build_scene, MeshParams, RelaxParams, SlitScene};
 
 /// 2D slit of aperture `b` along y (walls outside), periodic length `length` along x.
 pub fn slit_scene_2d(b: Real, dx: Real, length: Real, kernel: KernelKind, ratio: Real) -> Scene<2> {
-    let domain = Domain::new(
-        Vector::<2>::zeros(),
-        Vector::<2>::new(length, b),
-        [true, false],
-    );
-    let params = MeshParams {
-        domain,
-        spacing: dx,
-        kernel: Kernel::new(kernel, ratio * dx, 2),
-        flow_axis: 0,
-        relax: RelaxParams::default(),
-        solid_reach: 0.0,
-    };
-    build_scene(
-        &Slit {
-            axis: 1,
-            lo: 0.0,
-            hi: b,
-        },
-        &params,
-        1.0,
-        None,
-        0,
-        "slit".into(),
-    )
+    SlitScene {
+        kernel,
+        smoothing_ratio: ratio,
+        ..SlitScene::new(b, length, dx)
+    }
+    .build()
     .unwrap()
-    .0
 }
 
 /// Smoothing ratio (Wendland C2) of the two-phase validation scenes whose contact lines move:
@@ -51,58 +31,19 @@ pub fn two_phase_slit_2d(
     kernel: KernelKind,
     ratio: Real,
 ) -> Scene<2> {
-    let domain = Domain::new(
-        Vector::<2>::zeros(),
-        Vector::<2>::new(length, b),
-        [true, false],
-    );
-    let params = MeshParams {
-        domain,
-        spacing: dx,
-        kernel: Kernel::new(kernel, ratio * dx, 2),
-        flow_axis: 0,
-        relax: RelaxParams::default(),
+    SlitScene {
+        kernel,
+        smoothing_ratio: ratio,
         solid_reach: porekit::physics::pairforce::DEFAULT_PAIR_CUTOFF * dx,
-    };
-    let slit = Slit {
-        axis: 1,
-        lo: 0.0,
-        hi: b,
-    };
-    build_scene(&slit, &params, 1.0, None, 0, "slit".into())
-        .unwrap()
-        .0
+        ..SlitScene::new(b, length, dx)
+    }
+    .build()
+    .unwrap()
 }
 
 /// 3D slab of aperture `b` along y (walls outside), periodic along x and z with edge `length`.
 pub fn slit_scene_3d(b: Real, dx: Real, length: Real) -> Scene<3> {
-    let domain = Domain::new(
-        Vector::<3>::zeros(),
-        Vector::<3>::new(length, b, length),
-        [true, false, true],
-    );
-    let params = MeshParams {
-        domain,
-        spacing: dx,
-        kernel: Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 3),
-        flow_axis: 0,
-        relax: RelaxParams::default(),
-        solid_reach: 0.0,
-    };
-    build_scene(
-        &Slit {
-            axis: 1,
-            lo: 0.0,
-            hi: b,
-        },
-        &params,
-        1.0,
-        None,
-        0,
-        "slab".into(),
-    )
-    .unwrap()
-    .0
+    SlitScene::new(b, length, dx).build().unwrap()
 }
 
 /// A periodic box of fluid only (no solid), edge `length` along every axis, with `kernel` at
