@@ -4,39 +4,11 @@
 
 mod common;
 
-use porekit::io::image::{write_png, write_tiff_stack, RawImage};
+use common::arrays::array_image;
+
+use porekit::io::image::{write_png, write_tiff_stack};
 use std::path::Path;
 use std::process::Command;
-
-/// Voxelise one disk/sphere of solid fraction `c` centred in a periodic cell of `n` voxels.
-fn array_image(dim: usize, c: f64, n: usize) -> RawImage {
-    let pi = std::f64::consts::PI;
-    let r = if dim == 2 {
-        n as f64 * (c / pi).sqrt()
-    } else {
-        n as f64 * (3.0 * c / (4.0 * pi)).cbrt()
-    };
-    let half = 0.5 * n as f64;
-    let nz = if dim == 3 { n } else { 1 };
-    let mut data = Vec::with_capacity(n * n * nz);
-    for z in 0..nz {
-        for y in 0..n {
-            for x in 0..n {
-                let mut d2 = (x as f64 + 0.5 - half).powi(2) + (y as f64 + 0.5 - half).powi(2);
-                if dim == 3 {
-                    d2 += (z as f64 + 0.5 - half).powi(2);
-                }
-                data.push(if d2 < r * r { 255 } else { 0 });
-            }
-        }
-    }
-    let dims = if dim == 3 { vec![n, n, n] } else { vec![n, n] };
-    RawImage {
-        dims,
-        data,
-        bits: 8,
-    }
-}
 
 /// Permeability over the cell edge squared, k / L^2, through mesh + flow.
 fn k_over_l2(dir: &Path, dim: usize, c: f64, n: usize) -> f64 {

@@ -1,6 +1,8 @@
 //! Helpers shared by the tests: analytic scenes built without files, and the binary.
 #![allow(dead_code)]
 
+pub mod arrays;
+
 use porekit::geometry::primitives::Slit;
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Real, Vector};
