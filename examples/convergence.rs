@@ -4,13 +4,14 @@
 //!
 //! `cargo run --release --example convergence -- OUT [CASE...]`
 //!
-//! Cases: `slit` (2D plane Poiseuille, built in-process through `seeding::build_scene`),
+//! Cases: `slit` (2D plane Poiseuille, built in-process by `seeding::SlitScene`),
 //! `cylinders` (2D square array, c = 0.2) and `spheres` (3D simple-cubic array, c = 0.125);
 //! the arrays go through the user's path, a voxelised image meshed and run by the `porekit`
 //! binary (`$POREKIT_BIN`, or `$PORKEIT_BIN`, default `target/release/porekit`), as in
 //! `tests/flow_arrays.rs`. With no CASE all three run.
 //!
-//! Writes `OUT/convergence.csv`, `OUT/convergence.svg` (log-log |error| versus wall time)
+//! Writes `OUT/convergence.csv`, `OUT/convergence.svg` and `.png` (log10 |error| against
+//! log10 wall time)
 //! and prints a markdown table. Wall time is measured around mesh + flow (for the arrays:
 //! both `porekit` processes, file output included).
 
@@ -18,6 +19,7 @@
 mod arrays;
 use arrays::array_image;
 use porekit::io::image::{write_png, write_tiff_stack};
+use porekit::io::plot::{write_plot, Plot, Series, Style};
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::seeding::SlitScene;
 use porekit::solvers::integrator::FlowSolver;
@@ -290,179 +292,35 @@ fn csv(rows: &[Row]) -> String {
 }
 
 /// Decades `[lo, hi]` (powers of ten) covering the positive values.
-fn decades(values: impl Iterator<Item = f64>) -> (i32, i32) {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in values {
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    if !lo.is_finite() {
-        return (0, 1);
-    }
-    let (a, b) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
-    (a, if b > a { b } else { a + 1 })
-}
-
-/// Log-log plot of |error| (%) versus wall seconds, one polyline with markers per case.
-fn svg(rows: &[Row]) -> String {
-    const W: f64 = 800.0;
-    const H: f64 = 480.0;
-    let (left, right, top, bottom) = (80.0, 250.0, 30.0, 60.0);
-    let (pw, ph) = (W - left - right, H - top - bottom);
-    // |error| of exactly zero cannot sit on a log axis: floor it far below the others.
-    let abs_err = |r: &Row| r.error_pct().abs().max(1e-6);
-    let (x0, x1) = decades(rows.iter().map(|r| r.wall.max(1e-6)));
-    let (y0, y1) = decades(rows.iter().map(abs_err));
-    let px = |t: f64| left + pw * (t.max(1e-6).log10() - x0 as f64) / (x1 - x0) as f64;
-    let py = |e: f64| top + ph * (1.0 - (e.log10() - y0 as f64) / (y1 - y0) as f64);
-
-    let mut s = String::new();
-    writeln!(
-        s,
-        r#"<?xml version="1.0" encoding="UTF-8"?>
-<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="12">
-<rect x="0" y="0" width="{W}" height="{H}" fill="white"/>"#
-    )
-    .unwrap();
-    // Grid: decades solid, 2..9 faint.
-    for d in x0..=x1 {
-        for m in 1..10 {
-            if d == x1 && m > 1 {
-                break;
-            }
-            let x = px(m as f64 * 10f64.powi(d));
-            let (stroke, width) = if m == 1 {
-                ("#bbbbbb", 1.0)
-            } else {
-                ("#eeeeee", 0.7)
-            };
-            writeln!(s, r#"<line x1="{x:.1}" y1="{top}" x2="{x:.1}" y2="{:.1}" stroke="{stroke}" stroke-width="{width}"/>"#, top + ph).unwrap();
-            if m == 1 {
-                writeln!(
-                    s,
-                    r#"<text x="{x:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
-                    top + ph + 18.0,
-                    tick_label(d)
-                )
-                .unwrap();
-            }
-        }
-    }
-    for d in y0..=y1 {
-        for m in 1..10 {
-            if d == y1 && m > 1 {
-                break;
-            }
-            let y = py(m as f64 * 10f64.powi(d));
-            let (stroke, width) = if m == 1 {
-                ("#bbbbbb", 1.0)
-            } else {
-                ("#eeeeee", 0.7)
-            };
-            writeln!(s, r#"<line x1="{left}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="{stroke}" stroke-width="{width}"/>"#, left + pw).unwrap();
-            if m == 1 {
-                writeln!(
-                    s,
-                    r#"<text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"#,
-                    left - 6.0,
-                    y + 4.0,
-                    tick_label(d)
-                )
-                .unwrap();
-            }
-        }
-    }
-    writeln!(
-        s,
-        r#"<rect x="{left}" y="{top}" width="{pw}" height="{ph}" fill="none" stroke="black"/>
-<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="14">wall time, mesh + flow (s)</text>
-<text x="20" y="{:.1}" text-anchor="middle" font-size="14" transform="rotate(-90 20 {:.1})">|error in k| (%)</text>
-<text x="{:.1}" y="18" text-anchor="middle" font-size="14">porekit: error against reference vs run time</text>"#,
-        left + 0.5 * pw,
-        H - 15.0,
-        top + 0.5 * ph,
-        top + 0.5 * ph,
-        left + 0.5 * pw
-    )
-    .unwrap();
-
-    let styles = [
-        ("#1f77b4", "circle"),
-        ("#d62728", "square"),
-        ("#2ca02c", "triangle"),
-        ("#9467bd", "circle"),
-    ];
+/// |error| (%) against wall seconds on log10 axes, one line with markers per case.
+fn plot(rows: &[Row]) -> Plot {
     let mut cases: Vec<&str> = Vec::new();
     for r in rows {
         if !cases.contains(&r.case) {
             cases.push(r.case);
         }
     }
-    for (i, case) in cases.iter().enumerate() {
-        let (color, shape) = styles[i % styles.len()];
-        let pts: Vec<(f64, f64, usize)> = rows
+    // |error| of exactly zero cannot sit on a log axis: floor it far below the others.
+    let point = |r: &Row| {
+        (
+            r.wall.max(1e-6).log10(),
+            r.error_pct().abs().max(1e-6).log10(),
+        )
+    };
+    Plot {
+        title: "porekit: error against reference vs run time".into(),
+        x_label: "log10 wall time (s)".into(),
+        y_label: "log10 |error| (%)".into(),
+        x_range: None,
+        y_range: None,
+        series: cases
             .iter()
-            .filter(|r| r.case == *case)
-            .map(|r| (px(r.wall), py(abs_err(r)), r.resolution))
-            .collect();
-        let line: Vec<String> = pts
-            .iter()
-            .map(|(x, y, _)| format!("{x:.1},{y:.1}"))
-            .collect();
-        writeln!(
-            s,
-            r#"<polyline points="{}" fill="none" stroke="{color}" stroke-width="1.8"/>"#,
-            line.join(" ")
-        )
-        .unwrap();
-        for &(x, y, n) in &pts {
-            s.push_str(&marker(shape, x, y, color));
-            writeln!(
-                s,
-                r#"<text x="{:.1}" y="{:.1}" font-size="10" fill="{color}">{n}</text>"#,
-                x + 6.0,
-                y - 6.0
-            )
-            .unwrap();
-        }
-        // Legend entry.
-        let (lx, ly) = (left + pw + 15.0, top + 20.0 + 22.0 * i as f64);
-        writeln!(
-            s,
-            r#"<line x1="{lx:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{color}" stroke-width="1.8"/>"#,
-            lx + 30.0
-        )
-        .unwrap();
-        s.push_str(&marker(shape, lx + 15.0, ly, color));
-        writeln!(
-            s,
-            r#"<text x="{:.1}" y="{:.1}">{}</text>"#,
-            lx + 38.0,
-            ly + 4.0,
-            legend_name(case)
-        )
-        .unwrap();
-    }
-    writeln!(
-        s,
-        r#"<text x="{:.1}" y="{:.1}" font-size="10">labels: particles across</text>
-<text x="{:.1}" y="{:.1}" font-size="10">aperture / per cell edge</text>
-</svg>"#,
-        left + pw + 15.0,
-        top + 30.0 + 22.0 * cases.len() as f64,
-        left + pw + 15.0,
-        top + 43.0 + 22.0 * cases.len() as f64
-    )
-    .unwrap();
-    s
-}
-
-fn tick_label(d: i32) -> String {
-    if (-3..=3).contains(&d) {
-        let v = 10f64.powi(d);
-        format!("{v}")
-    } else {
-        format!("1e{d}")
+            .map(|case| Series {
+                label: legend_name(case).into(),
+                points: rows.iter().filter(|r| r.case == *case).map(point).collect(),
+                style: Style::LineMarkers,
+            })
+            .collect(),
     }
 }
 
@@ -472,26 +330,6 @@ fn legend_name(case: &str) -> &str {
         "cylinders-2d" => "cylinders 2D, c = 0.2",
         "spheres-3d" => "spheres SC 3D, c = 0.125",
         other => other,
-    }
-}
-
-fn marker(shape: &str, x: f64, y: f64, color: &str) -> String {
-    match shape {
-        "square" => format!(
-            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"8\" height=\"8\" fill=\"{color}\"/>\n",
-            x - 4.0,
-            y - 4.0
-        ),
-        "triangle" => format!(
-            "<polygon points=\"{:.1},{:.1} {:.1},{:.1} {:.1},{:.1}\" fill=\"{color}\"/>\n",
-            x,
-            y - 5.0,
-            x - 5.0,
-            y + 4.0,
-            x + 5.0,
-            y + 4.0
-        ),
-        _ => format!("<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"4\" fill=\"{color}\"/>\n"),
     }
 }
 
@@ -536,6 +374,6 @@ fn main() {
         }
     }
     std::fs::write(out.join("convergence.csv"), csv(&rows)).unwrap();
-    std::fs::write(out.join("convergence.svg"), svg(&rows)).unwrap();
+    write_plot(&plot(&rows), &out.join("convergence")).unwrap();
     print!("{}", markdown(&rows));
 }
