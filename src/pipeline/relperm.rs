@@ -509,6 +509,7 @@ fn steady_state<const D: usize>(
     let g = params.flow.body_acceleration[section.axis];
     let window = steady_state_window(scene, &fluids);
     let state_path = s.output.join("state.h5");
+    let mut last_solver = None;
     let ctl = TwoPhaseControl {
         section: *section,
         fluids,
@@ -538,8 +539,6 @@ fn steady_state<const D: usize>(
                 .into());
             }
         };
-        // The state of the latest saturation (each point overwrites the previous one).
-        write_state(&state_path, scene, &Snapshot::of(&solver), &solver)?;
         all_converged &= out.converged;
         let sat = out
             .samples
@@ -574,6 +573,11 @@ fn steady_state<const D: usize>(
             kr: out.kr,
             max_density_error: solver.max_density_error().1,
         });
+        last_solver = Some(solver);
+    }
+    // The state of the last saturation.
+    if let Some(solver) = &last_solver {
+        write_state(&state_path, scene, &Snapshot::of(solver), solver)?;
     }
     let mut by_saturation: Vec<(Real, [Real; 2])> =
         samples.iter().map(|x| (x.saturation_0, x.kr)).collect();

@@ -347,9 +347,17 @@ impl<const D: usize> StokesSystem<D> {
         l
     }
 
-    /// Darcy velocity of the scaled unknowns `y` (m/s).
+    /// Superficial (Darcy) velocity of the scaled unknowns `y` (m/s): `sum_fluid V_i v_i`
+    /// over the domain volume with `V_i = spacing^D`, as the Lagrangian solver reports it
+    /// ([`StokesSystem::darcy_weights`] is the same sum, one axis at a time).
     fn darcy_velocity(&self, y: &[Real]) -> Vector<D> {
-        darcy_velocity(y, &self.velocity_scale, self.spacing, &self.domain)
+        let mut sum = Vector::<D>::zeros();
+        for (i, s) in self.velocity_scale.iter().enumerate() {
+            for a in 0..D {
+                sum[a] += y[D * i + a] * s;
+            }
+        }
+        sum * self.spacing.powi(D as i32) / self.domain.volume()
     }
 
     /// Solve for the steady flow under `body_acceleration` from the scaled initial guess
@@ -462,23 +470,6 @@ impl<const D: usize> PairSum for PairTerms<D> {
             stabilisation: Antisymmetric(-self.stabilisation.0),
         }
     }
-}
-
-/// Superficial (Darcy) velocity of the scaled unknowns `y` (m/s): `sum_fluid V_i v_i` over
-/// the domain volume with `V_i = spacing^D`, as the Lagrangian solver reports it.
-fn darcy_velocity<const D: usize>(
-    y: &[Real],
-    velocity_scale: &[Real],
-    spacing: Real,
-    domain: &Domain<D>,
-) -> Vector<D> {
-    let mut sum = Vector::<D>::zeros();
-    for (i, s) in velocity_scale.iter().enumerate() {
-        for a in 0..D {
-            sum[a] += y[D * i + a] * s;
-        }
-    }
-    sum * spacing.powi(D as i32) / domain.volume()
 }
 
 /// The system's linear part as an operator for the Krylov methods.
