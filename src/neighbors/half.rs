@@ -187,6 +187,27 @@ impl HalfList {
         term: impl Fn(usize, usize) -> Option<T> + Sync,
         finish: impl Fn(usize, &mut T) + Sync,
     ) {
+        self.sum_slots_then(scratch, out, |i, j, _| term(i, j), finish);
+    }
+
+    /// [`HalfList::sum`] with `term(i, j, k)` also given the pair's slot `k` in
+    /// `self.list.indices`, so per-pair quantities computed once can be read back by slot.
+    pub fn sum_slots<T: PairSum>(
+        &self,
+        scratch: &mut Vec<T>,
+        out: &mut [T],
+        term: impl Fn(usize, usize, usize) -> Option<T> + Sync,
+    ) {
+        self.sum_slots_then(scratch, out, term, |_, _| {});
+    }
+
+    fn sum_slots_then<T: PairSum>(
+        &self,
+        scratch: &mut Vec<T>,
+        out: &mut [T],
+        term: impl Fn(usize, usize, usize) -> Option<T> + Sync,
+        finish: impl Fn(usize, &mut T) + Sync,
+    ) {
         assert_eq!(out.len(), self.n_fluid, "one sum per fluid particle");
         scratch.resize(self.buffer_len, T::zero());
         let mut buffers: Vec<&mut [T]> = Vec::with_capacity(self.blocks.len());
@@ -224,7 +245,7 @@ impl HalfList {
     }
 
     /// The pair sums of one block's queries into its buffer (cleared first).
-    fn sum_block<T: PairSum, F: Fn(usize, usize) -> Option<T>>(
+    fn sum_block<T: PairSum, F: Fn(usize, usize, usize) -> Option<T>>(
         &self,
         b: &Block,
         buf: &mut [T],
@@ -234,9 +255,10 @@ impl HalfList {
         let n_fluid = self.n_fluid;
         for i in b.start..b.end {
             let mut own = T::zero();
-            for &j in self.list.of(i) {
+            let (lo, hi) = (self.list.offsets[i], self.list.offsets[i + 1]);
+            for (k, &j) in (lo..hi).zip(&self.list.indices[lo..hi]) {
                 let j = j as usize;
-                if let Some(t) = term(i, j) {
+                if let Some(t) = term(i, j, k) {
                     own.add(t);
                     if j < n_fluid {
                         buf[j - b.start].add(t.partner());

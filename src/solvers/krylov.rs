@@ -44,12 +44,33 @@ pub struct Outcome {
 
 const CHUNK: usize = 4096;
 
+/// `x . y` of two short slices with eight interleaved partial sums, so the additions do not
+/// wait on each other and vectorise; the order is fixed by the length alone.
+#[inline]
+fn dot_serial(x: &[Real], y: &[Real]) -> Real {
+    const LANES: usize = 8;
+    let mut acc = [0.0; LANES];
+    let (xc, yc) = (x.chunks_exact(LANES), y.chunks_exact(LANES));
+    let tail: Real = xc
+        .remainder()
+        .iter()
+        .zip(yc.remainder())
+        .map(|(p, q)| p * q)
+        .sum();
+    for (a, b) in xc.zip(yc) {
+        for l in 0..LANES {
+            acc[l] += a[l] * b[l];
+        }
+    }
+    acc.iter().sum::<Real>() + tail
+}
+
 /// `x . y`, summed in fixed chunks.
 pub fn dot(x: &[Real], y: &[Real]) -> Real {
     let parts: Vec<Real> = x
         .par_chunks(CHUNK)
         .zip(y.par_chunks(CHUNK))
-        .map(|(a, b)| a.iter().zip(b).map(|(p, q)| p * q).sum::<Real>())
+        .map(|(a, b)| dot_serial(a, b))
         .collect();
     parts.iter().sum()
 }

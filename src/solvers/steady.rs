@@ -21,7 +21,8 @@
 //! null, and the solver reports `lambda`'s share of the continuity rows. The system is
 //! scaled symmetrically by the inverse square roots of the viscous diagonal and of a diagonal
 //! estimate `S` of the pressure Schur complement, then solved by a Krylov method
-//! (`solvers::krylov`) over the half pair list, with kernel factors from the `r^2` table.
+//! (`solvers::krylov`) over the half pair list, with each pair's kernel gradient and viscous factor computed once
+//! and stored.
 
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
@@ -45,15 +46,15 @@ pub struct StokesParams<const D: usize> {
 /// The steady Stokes system of a scene: pair lists, wall weights and scaling, computed once
 /// and reused for every drive (the tensor's axes share them).
 pub struct StokesSystem<const D: usize> {
-    /// Fluid (in cell order) then wall positions (m).
-    positions: Vec<Vector<D>>,
     n_fluid: usize,
     domain: Domain<D>,
     spacing: Real,
     /// Scene index of each fluid particle.
     fluid_id: Vec<u32>,
     pairs: HalfList,
-    kernels: PairKernels,
+    /// Per pair slot of `pairs`: `grad_i W_ij` and the Morris factor `F_ij`, computed once
+    /// (the particles do not move) so an application reads them instead of the kernel.
+    pair_geometry: Vec<PairGeometry<D>>,
     /// Fluid neighbours of each wall particle and their normalised kernel weights
     /// `W_wf / sum_f W_wf` (the wall extrapolation).
     wall_neighbors: NeighborList,
@@ -117,6 +118,7 @@ impl<const D: usize> StokesSystem<D> {
         let domain = scene.domain;
         let p = &scene.particles;
         let nf = p.n_fluid;
+        // Fluid (in cell order) then wall positions (m).
         let mut positions: Vec<Vector<D>> = p.positions.iter().map(|x| domain.wrap(*x)).collect();
         let radius = kernel.support;
         // Fluid in cell order, so a pair's partners sit close in memory.
@@ -129,6 +131,8 @@ impl<const D: usize> StokesSystem<D> {
         }
         let all = CellList::new(&positions, &domain, radius)?;
         let pairs = HalfList::from_cells(&all, &positions, nf);
+        let kernels = PairKernels::new(&kernel);
+        let pair_geometry = pair_geometry(&pairs, &positions, &domain, &kernels);
         let wall_neighbors = NeighborList::cross(&fluid_cells, &positions[nf..], None);
         let mut wall_weights = vec![0.0; wall_neighbors.indices.len()];
         let mut wall_lever = vec![Vector::<D>::zeros(); p.n_solid()];
@@ -167,13 +171,12 @@ impl<const D: usize> StokesSystem<D> {
         let pressure_coefficient = 1.0 / (mass * n0 * n0);
         let viscous_coefficient = 2.0 * viscosity / (laplacian * mass * n0 * n0);
         let mut system = Self {
-            positions,
             n_fluid: nf,
             domain,
             spacing: scene.spacing,
             fluid_id: order,
             pairs,
-            kernels: PairKernels::new(&kernel),
+            pair_geometry,
             wall_neighbors,
             wall_weights,
             wall_lever,
@@ -218,15 +221,13 @@ impl<const D: usize> StokesSystem<D> {
     /// `S_i ~ c_p^2 (|sum_j g_ij|^2 + sum_j |g_ij|^2) / |d_i|` (`g_ij = grad_i W_ij`; the
     /// continuity rows carry the factor `c_p` too).
     fn set_scaling(&mut self) {
-        let (pos, domain, kernels) = (&self.positions, &self.domain, &self.kernels);
-        let term = |i: usize, j: usize| {
-            let d = domain.min_image(pos[i] - pos[j]);
-            let [dw_r, visc] = kernels.at(d.norm_squared());
-            let g = dw_r * d;
+        let geometry = &self.pair_geometry;
+        let term = |_, _, k: usize| {
+            let (g, visc) = geometry[k].get();
             Some(((visc, g), g.norm_squared()))
         };
         let mut out = vec![((0.0, Vector::<D>::zeros()), 0.0); self.n_fluid];
-        self.pairs.sum(&mut Vec::new(), &mut out, term);
+        self.pairs.sum_slots(&mut Vec::new(), &mut out, term);
         let (cv, cp) = (self.viscous_coefficient, self.pressure_coefficient);
         // An isolated particle (no neighbour) keeps a unit scale.
         let tiny = Real::MIN_POSITIVE.sqrt();
@@ -285,17 +286,15 @@ impl<const D: usize> StokesSystem<D> {
                 *pw = p;
                 *vw = v;
             });
-        let (pos, domain, kernels) = (&self.positions, &self.domain, &self.kernels);
+        let geometry = &self.pair_geometry;
         let fields = &self.fields;
         let (cp, cv, cs) = (
             self.pressure_coefficient,
             self.viscous_coefficient,
             self.stabilisation_coefficient,
         );
-        let term = |i: usize, j: usize| {
-            let d = domain.min_image(pos[i] - pos[j]);
-            let [dw_r, visc] = kernels.at(d.norm_squared());
-            let g = dw_r * d;
+        let term = |i: usize, j: usize, k: usize| {
+            let (g, visc) = geometry[k].get();
             let ((vi, pi), (vj, pj)) = (fields[i], fields[j]);
             // Walls are at rest in the continuity equation; their extrapolated velocity
             // enters the viscous term only.
@@ -314,7 +313,8 @@ impl<const D: usize> StokesSystem<D> {
         } else {
             Vector::<D>::zeros()
         };
-        self.pairs.sum(&mut self.scratch, &mut self.sums, term);
+        self.pairs
+            .sum_slots(&mut self.scratch, &mut self.sums, term);
         let (momentum_rows, rest) = out.split_at_mut(D * nf);
         let (continuity_rows, gauge_row) = rest.split_at_mut(nf);
         momentum_rows
@@ -470,6 +470,52 @@ impl<const D: usize> PairSum for PairTerms<D> {
             stabilisation: Antisymmetric(-self.stabilisation.0),
         }
     }
+}
+
+/// A pair's kernel gradient and Morris factor, stored in single precision: it halves the
+/// largest array of the system, and rounding the geometry to 6e-8 relative perturbs the
+/// operator far below any solver tolerance (k moves by ~1e-8 relative).
+#[derive(Clone, Copy, Debug)]
+struct PairGeometry<const D: usize> {
+    gradient: [f32; D],
+    viscous: f32,
+}
+
+impl<const D: usize> PairGeometry<D> {
+    fn new(gradient: Vector<D>, viscous: Real) -> Self {
+        Self {
+            gradient: std::array::from_fn(|a| gradient[a] as f32),
+            viscous: viscous as f32,
+        }
+    }
+
+    #[inline(always)]
+    fn get(&self) -> (Vector<D>, Real) {
+        (
+            Vector::<D>::from_fn(|a, _| self.gradient[a] as Real),
+            self.viscous as Real,
+        )
+    }
+}
+
+/// `(grad_i W_ij, F_ij)` for every pair slot of `pairs`.
+fn pair_geometry<const D: usize>(
+    pairs: &HalfList,
+    positions: &[Vector<D>],
+    domain: &Domain<D>,
+    kernels: &PairKernels,
+) -> Vec<PairGeometry<D>> {
+    let list = &pairs.list;
+    (0..list.len())
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            list.of(i).iter().map(move |&j| {
+                let d = domain.min_image(positions[i] - positions[j as usize]);
+                let [dw_r, visc] = kernels.at(d.norm_squared());
+                PairGeometry::new(dw_r * d, visc)
+            })
+        })
+        .collect()
 }
 
 /// The system's linear part as an operator for the Krylov methods.
