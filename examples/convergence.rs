@@ -122,7 +122,7 @@ fn slit(n: usize) -> Row {
     let mut solver = FlowSolver::new(&scene, flow)
         .unwrap_or_else(|e| panic!("slit flow set-up at n = {n}: {e}"));
     let out = solver
-        .run_to_steady(&ctl, |_, _| {})
+        .run_to_steady(&ctl, |_, _| std::ops::ControlFlow::Continue(()))
         .unwrap_or_else(|e| panic!("slit flow at n = {n}: {e}"));
     let wall = start.elapsed().as_secs_f64();
     // Porosity 1 (the domain is the open slit): U_D is the mean velocity, k = nu U / g.

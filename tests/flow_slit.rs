@@ -26,7 +26,9 @@ fn spec(g: f64) -> RunSpec {
 fn steady<const D: usize>(scene: &Scene<D>, spec: &RunSpec) -> (f64, bool, usize) {
     let (params, ctl) = plan_run(scene, spec, 0);
     let mut solver = FlowSolver::new(scene, params).unwrap();
-    let out = solver.run_to_steady(&ctl, |_, _| {}).unwrap();
+    let out = solver
+        .run_to_steady(&ctl, |_, _| std::ops::ControlFlow::Continue(()))
+        .unwrap();
     (solver.darcy_velocity()[0], out.converged, solver.steps)
 }
 

@@ -14,6 +14,7 @@ use porekit::solvers::krylov::{Method, Stop};
 use porekit::solvers::plan::{plan_run, RunSpec};
 use porekit::solvers::steady::StokesSystem;
 use serde_json::Value;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 /// Stabilisation of the command line's default (`pipeline::flow::SteadySpec`).
@@ -28,11 +29,10 @@ fn steady_k<const D: usize>(scene: &Scene<D>, rho: Real, mu: Real, g: Real, tol:
     let mut system = StokesSystem::new(scene, rho, mu, ALPHA).unwrap();
     let mut drive = Vector::<D>::zeros();
     drive[0] = g;
-    let stop = Stop {
-        tolerance: tol,
-        max_iterations: 20_000,
-    };
-    let sol = system.solve(drive, None, gmres(), stop, 0, |_| {});
+    let stop = Stop::new(tol, 20_000);
+    let sol = system.solve(drive, None, gmres(), stop, 0, |_, _| {
+        ControlFlow::Continue(())
+    });
     assert!(sol.outcome.converged, "{:?}", sol.outcome);
     mu * sol.darcy_velocity[0] / (rho * g)
 }
@@ -133,14 +133,13 @@ fn steady_k_is_independent_of_threads_and_initial_guess() {
     let support = scene.kernel.support_factor() * scene.smoothing_length;
     porekit::seeding::drop_solid_beyond(&mut scene, support).unwrap();
     let (rho, mu, g) = (1000.0, 1e-3, 1e-2);
-    let stop = Stop {
-        tolerance: 1e-11,
-        max_iterations: 20_000,
-    };
+    let stop = Stop::new(1e-11, 20_000);
     let mut system = StokesSystem::new(&scene, rho, mu, ALPHA).unwrap();
     let drive = Vector::<2>::new(g, 0.0);
     let mut solve = |guess: Option<&[Real]>| {
-        let sol = system.solve(drive, guess, gmres(), stop, 0, |_| {});
+        let sol = system.solve(drive, guess, gmres(), stop, 0, |_, _| {
+            ControlFlow::Continue(())
+        });
         assert!(sol.outcome.converged, "{:?}", sol.outcome);
         sol.darcy_velocity[0]
     };
@@ -220,7 +219,9 @@ fn steady_and_lagrangian_agree_on_a_slit() {
     };
     let (params, ctl) = plan_run(&scene, &spec, 0);
     let mut solver = FlowSolver::new(&scene, params).unwrap();
-    let out = solver.run_to_steady(&ctl, |_, _| {}).unwrap();
+    let out = solver
+        .run_to_steady(&ctl, |_, _| std::ops::ControlFlow::Continue(()))
+        .unwrap();
     assert!(out.converged);
     let lagrangian = mu * solver.darcy_velocity()[0] / (rho * g);
     let diff = steady / lagrangian - 1.0;

@@ -30,7 +30,11 @@ fn stratified(sw: Real, m: Real) -> (Real, Real) {
     };
     let (params, ctl) = plan_run(&scene, &single, 0);
     let mut s = FlowSolver::new(&scene, params).unwrap();
-    assert!(s.run_to_steady(&ctl, |_, _| {}).unwrap().converged);
+    assert!(
+        s.run_to_steady(&ctl, |_, _| std::ops::ControlFlow::Continue(()))
+            .unwrap()
+            .converged
+    );
     let section = Section::of(&scene);
     let nf = s.n_fluid;
     let flux = section.flux(&s.positions[..nf], &s.velocity[..nf], s.spacing.powi(2));
@@ -66,7 +70,7 @@ fn stratified(sw: Real, m: Real) -> (Real, Real) {
         tolerance: 1e-3,
         max_steps: 100_000,
     };
-    let out = run_steady_state(&mut s, &ctl, |_, _| {}).unwrap();
+    let out = run_steady_state(&mut s, &ctl, |_, _| std::ops::ControlFlow::Continue(())).unwrap();
     eprintln!(
         "sw {sw} m {m}: kr {:?} converged {} steps {}",
         out.kr, out.converged, s.steps

@@ -78,6 +78,15 @@ pub struct FlowArgs {
     #[arg(long)]
     #[serde(default)]
     pub vtk: bool,
+    /// Steady solver: continue from the checkpoint in the output directory
+    /// (`checkpoint.h5`, written every --checkpoint-every seconds and on SIGINT/SIGTERM);
+    /// with GMRES the result is the uninterrupted run's, bit for bit.
+    #[arg(long)]
+    #[serde(default)]
+    pub resume: bool,
+    /// Steady solver: wall seconds between checkpoints (0: at every GMRES restart); default 300.
+    #[arg(long)]
+    pub checkpoint_every: Option<f64>,
 }
 
 impl FlowArgs {
@@ -154,6 +163,10 @@ impl FlowArgs {
             }
             spec.shifting = b;
         }
+        let checkpoint_every = a.checkpoint_every.unwrap_or(300.0);
+        if !(checkpoint_every.is_finite() && checkpoint_every >= 0.0) {
+            bail!("--checkpoint-every must be a number of seconds >= 0, got {checkpoint_every}");
+        }
         Ok(FlowSettings {
             scene: self.scene.clone(),
             output,
@@ -162,6 +175,8 @@ impl FlowArgs {
             solver,
             steady,
             vtk: a.vtk,
+            resume: a.resume,
+            checkpoint_every,
         })
     }
 }

@@ -12,6 +12,7 @@
 //! place, so an interrupted run never leaves a file that looks complete ([`atomic_write`]).
 //! Every error names the file and the offending field or value ([`IoError`]).
 
+pub mod checkpoint;
 pub mod image;
 pub mod plot;
 pub mod scene_file;

@@ -1,9 +1,11 @@
 //! `porekit flow`: scene -> single-phase SPH to steady state -> permeability.
 
+use crate::io::checkpoint::{read_checkpoint, write_checkpoint, Checkpoint};
 use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::table::{write_flow_history, write_steady_history};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Axis, Real, Vector};
+use crate::pipeline::interrupt::{self, Interrupted, Signal};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
@@ -18,6 +20,7 @@ use crate::solvers::FlowSolverKind;
 use crate::{info, warn};
 use anyhow::{bail, Context};
 use serde_json::json;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -34,6 +37,10 @@ pub struct FlowSettings {
     pub solver: Option<FlowSolverKind>,
     pub steady: SteadySpec,
     pub vtk: bool,
+    /// Continue the steady solves from the output directory's checkpoints.
+    pub resume: bool,
+    /// Wall seconds between steady-solve checkpoints (0: at every restart).
+    pub checkpoint_every: Real,
 }
 
 /// Stopping rule and method of the steady solve.
@@ -189,6 +196,7 @@ impl PermeabilityResult {
             json,
             row,
             converged,
+            interrupted: None,
         }
     }
 }
@@ -198,6 +206,8 @@ struct AxisResult {
     json: serde_json::Value,
     row: Vec<Real>,
     converged: bool,
+    /// The signal that stopped this axis's run early.
+    interrupted: Option<Signal>,
 }
 
 pub fn run(s: &FlowSettings) -> anyhow::Result<()> {
@@ -205,6 +215,7 @@ pub fn run(s: &FlowSettings) -> anyhow::Result<()> {
 }
 
 fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
+    interrupt::install();
     let mut scene = read_scene::<D>(&s.scene)?;
     // Single-phase flow sees the wall only to the kernel reach; the rest of the solid (kept
     // for two-phase runs) would only cost time.
@@ -255,12 +266,16 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     if solver == FlowSolverKind::Steady && re >= FlowSolverKind::STEADY_MAX_REYNOLDS {
         warn!("expected pore Reynolds number {re:.3} >= 1: the steady solver leaves inertia out; --solver lagrangian includes it");
     }
+    if s.resume && solver == FlowSolverKind::Lagrangian {
+        bail!("--resume continues a steady solve from its checkpoint; the Lagrangian solver keeps no checkpoint (drop --resume, or use --solver steady)");
+    }
     let written = ["", "-x", "-y", "-z"].into_iter().flat_map(|sfx| {
         [
             "flow.json".to_string(),
             format!("history{sfx}.csv"),
             format!("state{sfx}.h5"),
             format!("flow{sfx}.vtu"),
+            format!("checkpoint{sfx}.h5"),
         ]
     });
     crate::io::refuse_overwriting_input(&s.scene, written.map(|name| s.output.join(name)))?;
@@ -279,6 +294,9 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
         FlowSolverKind::Lagrangian => {
             for &a in &axes {
                 runs.push(run_axis(s, &scene, a, &suffix(a))?);
+                if runs.last().is_some_and(|r| r.interrupted.is_some()) {
+                    break;
+                }
             }
         }
         FlowSolverKind::Steady => {
@@ -306,10 +324,22 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
                     &suffix(a),
                     setup,
                 )?);
+                if runs.last().is_some_and(|r| r.interrupted.is_some()) {
+                    break;
+                }
             }
         }
     }
-    let result = if many {
+    let interrupted = runs.iter().find_map(|r| r.interrupted);
+    let result = if interrupted.is_some() {
+        json!({
+            "axis": if many { "all".to_string() } else { axis_name(axes[0]).to_string() },
+            "solver": solver.name(),
+            "converged": false,
+            "interrupted": true,
+            "runs": runs.into_iter().map(|r| r.json).collect::<Vec<_>>(),
+        })
+    } else if many {
         // k_ij: drive along i, superficial velocity component j.
         let tensor: Vec<Vec<Real>> = runs.iter().map(|r| r.row.clone()).collect();
         let mut asym: Real = 0.0;
@@ -339,7 +369,26 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     let path = s.output.join("flow.json");
     write_bytes_atomic(&path, serde_json::to_string_pretty(&result)?.as_bytes())?;
     info!("wrote {}", path.display());
-    Ok(())
+    match interrupted {
+        Some(signal) => Err(Interrupted {
+            signal,
+            message: format!(
+                "flow.json (marked interrupted), the history and the last state are in {}{}",
+                s.output.display(),
+                if axes.iter().any(|&a| s
+                    .output
+                    .join(format!("checkpoint{}.h5", suffix(a)))
+                    .exists())
+                {
+                    "; run again with --resume to continue the steady solve from its checkpoint"
+                } else {
+                    ""
+                }
+            ),
+        }
+        .into()),
+        None => Ok(()),
+    }
 }
 
 fn run_axis<const D: usize>(
@@ -379,6 +428,10 @@ fn run_axis<const D: usize>(
                 darcy_permeability(params.viscosity, params.density, g, smp.darcy_velocity)
             );
         }
+        match interrupt::requested() {
+            Some(_) => ControlFlow::Break(()),
+            None => ControlFlow::Continue(()),
+        }
     });
     let state_path = s.output.join(format!("state{suffix}.h5"));
     let outcome = match outcome {
@@ -409,7 +462,7 @@ fn run_axis<const D: usize>(
     if re > 0.1 {
         warn!("pore Reynolds number {re:.3} > 0.1: inertia may bias the permeability; lower --acceleration");
     }
-    if !outcome.converged {
+    if !outcome.converged && !outcome.interrupted {
         warn!(
             "not converged within --max-steps {}: the permeability is not at steady state",
             ctl.max_steps
@@ -423,17 +476,21 @@ fn run_axis<const D: usize>(
     )?;
     let snap = Snapshot::of(&solver);
     write_state(&state_path, scene, &snap, &params, axis)?;
-    core.require_physical("Lagrangian").map_err(|e| {
-        NumericsFailure(format!(
-            "{e} (Mach number {:.2}: lower --acceleration); the last state is in {}",
-            core.mean_pore_velocity / params.sound_speed,
-            state_path.display()
-        ))
-    })?;
+    let interrupted = interrupt::requested().filter(|_| outcome.interrupted);
+    if interrupted.is_none() {
+        core.require_physical("Lagrangian").map_err(|e| {
+            NumericsFailure(format!(
+                "{e} (Mach number {:.2}: lower --acceleration); the last state is in {}",
+                core.mean_pore_velocity / params.sound_speed,
+                state_path.display()
+            ))
+        })?;
+    }
     if s.vtk {
         write_flow_vtu(&s.output.join(format!("flow{suffix}.vtu")), scene, &snap)?;
     }
-    Ok(core.with(json!({
+    let mut result = core.with(json!({
+        "interrupted": interrupted.is_some(),
         "steps": steps,
         "simulated_time": solver.time,
         "particle_steps_per_second": n_fluid as Real * steps as Real / wall,
@@ -451,7 +508,9 @@ fn run_axis<const D: usize>(
         "max_density_error": solver.max_density_error().1,
         "tolerance": ctl.tolerance,
         "window_s": ctl.window.length,
-    })))
+    }));
+    result.interrupted = interrupted;
+    Ok(result)
 }
 
 /// A steady solve along `axis` on the shared system.
@@ -466,9 +525,17 @@ fn run_axis_steady<const D: usize>(
     let (params, _) = plan_run(scene, &s.spec, axis);
     let g = params.body_acceleration[axis];
     let (mu, rho) = (params.viscosity, params.density);
+    let method = s.steady.method(system.unknowns());
+    let checkpoint_path = s.output.join(format!("checkpoint{suffix}.h5"));
+    let resumed = if s.resume {
+        resume_point(&checkpoint_path, system.unknowns(), method, axis)?
+    } else {
+        None
+    };
     let stop = Stop {
         tolerance: s.steady.tolerance,
         max_iterations: s.steady.max_iterations,
+        done: resumed.as_ref().map_or(0, |c| c.iterations),
     };
     info!(
         "steady flow along {}: g = {g:.3e} m/s^2, relative residual tolerance {:.1e}",
@@ -478,15 +545,64 @@ fn run_axis_steady<const D: usize>(
     let start = Instant::now();
     let mut bar = residual_bar(stop.tolerance);
     let mut history: Vec<Progress> = Vec::new();
-    let method = s.steady.method(system.unknowns());
-    let sol = system.solve(params.body_acceleration, None, method, stop, axis, |p| {
-        history.push(*p);
-        bar.update(
-            p,
-            p.darcy_velocity.map(|u| darcy_permeability(mu, rho, g, u)),
-        );
-    });
+    // The last exact restart point, kept for the checkpoint written on a stop signal.
+    let mut restart_point: Option<Checkpoint> = resumed.clone();
+    let mut last_checkpoint = Instant::now();
+    let mut checkpoint_error = None;
+    let guess = resumed.as_ref().map(|c| c.unknowns.as_slice());
+    let sol = system.solve(
+        params.body_acceleration,
+        guess,
+        method,
+        stop,
+        axis,
+        |p, point| {
+            history.push(*p);
+            bar.update(
+                p,
+                p.darcy_velocity.map(|u| darcy_permeability(mu, rho, g, u)),
+            );
+            if let Some(x) = point {
+                let c = Checkpoint {
+                    iterations: p.iteration,
+                    method: method_name(method),
+                    tolerance: stop.tolerance,
+                    axis,
+                    unknowns: x.to_vec(),
+                };
+                if last_checkpoint.elapsed().as_secs_f64() >= s.checkpoint_every {
+                    if let Err(e) = write_checkpoint(&checkpoint_path, &c) {
+                        checkpoint_error = Some(e);
+                        return ControlFlow::Break(());
+                    }
+                    last_checkpoint = Instant::now();
+                }
+                restart_point = Some(c);
+            }
+            match interrupt::requested() {
+                Some(_) => ControlFlow::Break(()),
+                None => ControlFlow::Continue(()),
+            }
+        },
+    );
     bar.finish();
+    if let Some(e) = checkpoint_error {
+        return Err(e.into());
+    }
+    let interrupted = interrupt::requested().filter(|_| sol.outcome.interrupted);
+    if interrupted.is_some() {
+        match &restart_point {
+            Some(c) => {
+                write_checkpoint(&checkpoint_path, c)?;
+                info!(
+                    "wrote {} (iteration {}): --resume continues from it",
+                    checkpoint_path.display(),
+                    c.iterations
+                );
+            }
+            None => info!("stopped before the first restart point: no checkpoint to resume from"),
+        }
+    }
     let wall = start.elapsed().as_secs_f64();
     let ud = sol.darcy_velocity;
     let out = sol.outcome;
@@ -503,18 +619,25 @@ fn run_axis_steady<const D: usize>(
     );
     // Relative change of k over the last iterations: how settled k is beside the residual.
     let k_change = permeability_change(&history, K_CHANGE_ITERATIONS);
-    if !out.converged {
+    if !out.converged && !out.interrupted {
         warn!(
             "steady solve not converged within --max-iterations {}: relative residual {:.2e} > {:.1e}",
             stop.max_iterations, out.residual, stop.tolerance
         );
     }
-    core.require_physical("steady").map_err(|e| {
-        NumericsFailure(format!(
-            "{e} (relative residual {:.2e} after {} iterations)",
-            out.residual, out.iterations
-        ))
-    })?;
+    if interrupted.is_none() {
+        core.require_physical("steady").map_err(|e| {
+            NumericsFailure(format!(
+                "{e} (relative residual {:.2e} after {} iterations)",
+                out.residual, out.iterations
+            ))
+        })?;
+        // A finished solve needs no checkpoint; a stale one would be resumed by mistake.
+        if checkpoint_path.exists() {
+            std::fs::remove_file(&checkpoint_path)
+                .with_context(|| format!("cannot remove {}", checkpoint_path.display()))?;
+        }
+    }
     let n_fluid = scene.particles.n_fluid;
     core.log(&format!(
         "{} iterations, residual {:.2e}",
@@ -536,24 +659,69 @@ fn run_axis_steady<const D: usize>(
     if s.vtk {
         write_flow_vtu(&s.output.join(format!("flow{suffix}.vtu")), scene, &snap)?;
     }
-    Ok(core.with(json!({
+    let mut result = core.with(json!({
+        "interrupted": interrupted.is_some(),
+        "resumed_from_iteration": resumed.as_ref().map(|c| c.iterations),
         "permeability_change_last_10_iterations": k_change,
         "steps": 0,
         "simulated_time": 0.0,
         "setup_seconds": setup_seconds,
         "particle_iterations_per_second": n_fluid as Real * out.iterations as Real / wall,
         "unknowns": system.unknowns(),
-        "krylov": match method {
-            Method::Gmres { restart } => format!("gmres({restart})"),
-            Method::Bicgstab => "bicgstab".to_string(),
-        },
+        "krylov": method_name(method),
         "pressure_stabilisation": s.steady.stabilisation,
         "pressure_gauge_share": sol.gauge_share,
         "density_kg_m3": rho,
         "viscosity_pa_s": mu,
         "body_acceleration_m_s2": g,
         "tolerance": stop.tolerance,
-    })))
+    }));
+    result.interrupted = interrupted;
+    Ok(result)
+}
+
+/// The Krylov method as `flow.json` and checkpoints name it.
+fn method_name(method: Method) -> String {
+    match method {
+        Method::Gmres { restart } => format!("gmres({restart})"),
+        Method::Bicgstab => "bicgstab".to_string(),
+    }
+}
+
+/// The checkpoint at `path` to resume from, checked against this solve; `None` (a fresh
+/// start, said in the log) when there is none.
+fn resume_point(
+    path: &Path,
+    unknowns: usize,
+    method: Method,
+    axis: usize,
+) -> anyhow::Result<Option<Checkpoint>> {
+    if !path.exists() {
+        info!(
+            "--resume: no checkpoint {} (the solve along {} finished or never started): solving from zero",
+            path.display(),
+            axis_name(axis)
+        );
+        return Ok(None);
+    }
+    let c = read_checkpoint(path)?;
+    let name = method_name(method);
+    if c.unknowns.len() != unknowns || c.method != name || c.axis != axis {
+        bail!(
+            "{}: the checkpoint is of another solve ({} unknowns, {}, axis {}; this one has {unknowns}, {name}, axis {}): resume with the scene and flags it was written with, or delete it",
+            path.display(),
+            c.unknowns.len(),
+            c.method,
+            axis_name(c.axis.min(2)),
+            axis_name(axis)
+        );
+    }
+    info!(
+        "--resume: continuing from {} at iteration {}",
+        path.display(),
+        c.iterations
+    );
+    Ok(Some(c))
 }
 
 /// The steady solution as a state snapshot (scene order; number density at rest).

@@ -3,6 +3,7 @@
 
 pub mod flow;
 pub mod info;
+pub mod interrupt;
 pub mod mesh;
 pub mod relperm;
 pub mod state;
@@ -13,9 +14,15 @@ pub mod state;
 #[error("{0}")]
 pub struct NumericsFailure(pub String);
 
-/// Exit code for an error: 2 for numerical failure, 1 for everything else (bad input).
+/// Exit code for an error: 130 or 143 for a run stopped by SIGINT or SIGTERM, 2 for
+/// numerical failure, 1 for everything else (bad input).
 pub fn exit_code(err: &anyhow::Error) -> u8 {
-    if err
+    if let Some(i) = err
+        .chain()
+        .find_map(|e| e.downcast_ref::<interrupt::Interrupted>())
+    {
+        i.signal.exit_code()
+    } else if err
         .chain()
         .any(|e| e.downcast_ref::<NumericsFailure>().is_some())
     {

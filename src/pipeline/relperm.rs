@@ -13,6 +13,7 @@ use crate::io::vtk::VtuSeries;
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Real};
 use crate::physics::Fluid;
+use crate::pipeline::interrupt::{self, Interrupted};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
@@ -28,6 +29,7 @@ use crate::solvers::relperm::{
 use crate::{info, warn};
 use anyhow::{bail, Context};
 use serde::Serialize;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -79,6 +81,7 @@ pub fn run(s: &RelpermSettings) -> anyhow::Result<()> {
 }
 
 fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
+    interrupt::install();
     let scene = read_scene::<D>(&s.scene)?;
     if scene.particles.n_fluid == 0 {
         bail!("{}: the scene has no fluid particles", s.scene.display());
@@ -136,7 +139,25 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
     let json = serde_json::to_value(&result)?;
     write_bytes_atomic(&path, serde_json::to_string_pretty(&json)?.as_bytes())?;
     info!("wrote {}", path.display());
-    Ok(())
+    match interrupt::requested().filter(|_| result.interrupted) {
+        Some(signal) => Err(Interrupted {
+            signal,
+            message: format!(
+                "the results so far, marked interrupted, are in {}",
+                s.output.display()
+            ),
+        }
+        .into()),
+        None => Ok(()),
+    }
+}
+
+/// Go on unless a stop signal has come.
+fn keep_going() -> ControlFlow<()> {
+    match interrupt::requested() {
+        Some(_) => ControlFlow::Break(()),
+        None => ControlFlow::Continue(()),
+    }
 }
 
 /// What relperm.json reports: the keys of every process, then the process's own.
@@ -152,6 +173,8 @@ struct RelpermResult {
     density_ratio: Real,
     kr_crossing: Option<KrCrossing>,
     converged: bool,
+    /// A stop signal ended the run early (the results are those reached by then).
+    interrupted: bool,
     /// Single-phase permeability of the section.
     permeability_m2: Real,
     #[serde(rename = "permeability_mD")]
@@ -228,6 +251,7 @@ struct Outcome {
     capillary_number: Real,
     kr_crossing: Option<KrCrossing>,
     converged: bool,
+    interrupted: bool,
     warnings: Vec<String>,
 }
 
@@ -251,6 +275,7 @@ impl RelpermResult {
             density_ratio: s.nonwetting.density / s.wetting.density,
             kr_crossing: outcome.kr_crossing,
             converged: outcome.converged,
+            interrupted: outcome.interrupted,
             permeability_m2: k,
             permeability_md: millidarcy(k),
             warnings: outcome.warnings,
@@ -298,7 +323,7 @@ fn single_phase_permeability<const D: usize>(
     let mut solver = FlowSolver::new(scene, params.clone())
         .map_err(|e| NumericsFailure(format!("setting up the single-phase flow: {e}")))?;
     let outcome = solver
-        .run_to_steady(&ctl, |_, _| {})
+        .run_to_steady(&ctl, |_, _| keep_going())
         .map_err(|e| NumericsFailure(format!("single-phase flow went unstable: {e}")))?;
     if !outcome.converged {
         warn!("the single-phase reference run did not converge; kr are relative to its last flow rate");
@@ -394,6 +419,7 @@ fn displacement<const D: usize>(
                 smp.step, smp.time, smp.saturation_0, smp.kr[0], smp.kr[1]
             );
         }
+        keep_going()
     });
     let outcome = match outcome {
         Ok(o) => o,
@@ -485,6 +511,7 @@ fn displacement<const D: usize>(
         capillary_number: fluids[0].viscosity * total_pore_velocity.abs() / s.sigma,
         kr_crossing,
         converged: outcome.converged,
+        interrupted: outcome.interrupted,
         warnings,
     };
     Ok(RelpermResult::new(s, k, outcome, by_process, start))
@@ -503,6 +530,7 @@ fn steady_state<const D: usize>(
     let mut points = Vec::new();
     let mut samples: Vec<TwoPhaseSample> = Vec::new();
     let mut all_converged = true;
+    let mut interrupted = false;
     let mut warnings = Vec::new();
     // One set of parameters for every saturation: only the phase arrangement changes.
     let params = plan_two_phase(scene, &spec, k, porosity);
@@ -527,7 +555,10 @@ fn steady_state<const D: usize>(
         let mut solver = FlowSolver::with_phases(scene, params.clone(), phases)
             .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
         let mut last_good = Snapshot::of(&solver);
-        let out = match run_steady_state(&mut solver, &ctl, |sv, _| last_good = Snapshot::of(sv)) {
+        let out = match run_steady_state(&mut solver, &ctl, |sv, _| {
+            last_good = Snapshot::of(sv);
+            keep_going()
+        }) {
             Ok(out) => out,
             Err(e) => {
                 write_state(&state_path, scene, &last_good, &solver)?;
@@ -574,6 +605,10 @@ fn steady_state<const D: usize>(
             max_density_error: solver.max_density_error().1,
         });
         last_solver = Some(solver);
+        if out.interrupted {
+            interrupted = true;
+            break;
+        }
     }
     // The state of the last saturation.
     if let Some(solver) = &last_solver {
@@ -595,7 +630,8 @@ fn steady_state<const D: usize>(
             .map(|p| p.capillary_number)
             .fold(0.0, Real::max),
         kr_crossing,
-        converged: all_converged,
+        converged: all_converged && !interrupted,
+        interrupted,
         warnings,
     };
     let by_process = ProcessResult::SteadyState(SteadyStateResult {

@@ -6,6 +6,7 @@ use crate::solvers::integrator::{FlowSolver, Instability};
 use crate::solvers::model::SinglePhase;
 use crate::solvers::plan::SteadyControl;
 use crate::solvers::sampler::{run_windowed, window_mean, Protocol, Sampled};
+use std::ops::ControlFlow;
 
 /// One row of the run history.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -55,11 +56,12 @@ impl<const D: usize> Protocol<D, SinglePhase> for DarcyVelocity {
 impl<const D: usize> FlowSolver<D> {
     /// Run until the Darcy velocity changes less than `ctl.tolerance` (relative) over a
     /// window, or `ctl.max_steps`. `on_sample` sees each checked sample (for progress and
-    /// snapshots of the last good state). Stops at steady state: no steps after it.
+    /// snapshots of the last good state) and may break to end the run. Stops at steady
+    /// state: no steps after it.
     pub fn run_to_steady(
         &mut self,
         ctl: &SteadyControl,
-        on_sample: impl FnMut(&Self, &Sample),
+        on_sample: impl FnMut(&Self, &Sample) -> ControlFlow<()>,
     ) -> Result<Sampled<Sample>, Instability> {
         let mut protocol = DarcyVelocity {
             axis: ctl.axis,

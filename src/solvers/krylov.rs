@@ -5,6 +5,7 @@
 
 use crate::math::Real;
 use rayon::prelude::*;
+use std::ops::ControlFlow;
 
 /// A linear operator on flat vectors of length [`LinearOperator::dimension`].
 pub trait LinearOperator {
@@ -25,11 +26,39 @@ pub enum Method {
 }
 
 /// Stopping rule: relative residual `|b - A x| / |b|` below `tolerance`, or `max_iterations`
-/// operator applications.
+/// operator applications in all. `done` counts the applications a resumed solve had made
+/// before its initial guess was saved (0 for a fresh solve): counts start there.
 #[derive(Clone, Copy, Debug)]
 pub struct Stop {
     pub tolerance: Real,
     pub max_iterations: usize,
+    pub done: usize,
+}
+
+impl Stop {
+    /// A fresh solve.
+    pub fn new(tolerance: Real, max_iterations: usize) -> Self {
+        Self {
+            tolerance,
+            max_iterations,
+            done: 0,
+        }
+    }
+}
+
+/// What the monitor sees after each iteration.
+#[derive(Clone, Copy, Debug)]
+pub struct Iteration<'a> {
+    /// Operator applications so far.
+    pub iterations: usize,
+    /// Relative residual (the method's estimate within a GMRES cycle).
+    pub residual: Real,
+    /// The observable `l . x` of the iterate, where one was asked for.
+    pub observed: Option<Real>,
+    /// The iterate, where the method continues from it exactly as a fresh solve with
+    /// [`Stop::done`] = `iterations` would: at each GMRES restart. A solve resumed from it
+    /// repeats the uninterrupted one bit for bit.
+    pub restart_point: Option<&'a [Real]>,
 }
 
 /// How a solve ended.
@@ -40,6 +69,8 @@ pub struct Outcome {
     /// Final relative residual `|b - A x| / |b|`, recomputed from `x`.
     pub residual: Real,
     pub converged: bool,
+    /// The monitor asked to stop (never together with `converged`).
+    pub interrupted: bool,
 }
 
 const CHUNK: usize = 4096;
@@ -100,9 +131,8 @@ fn residual(op: &mut impl LinearOperator, b: &[Real], x: &[Real], r: &mut [Real]
     norm(r)
 }
 
-/// Solve `A x = b` from the initial guess in `x`. `monitor(iterations, relative residual, x)`
-/// is called after each iteration; `x` is the current iterate where the method forms one
-/// (every BiCGSTAB iteration, each GMRES restart) and `None` otherwise.
+/// Solve `A x = b` from the initial guess in `x`. `monitor` sees each iteration and may
+/// break to stop the solve early; `x` is then the current iterate (`Outcome::interrupted`).
 pub fn solve(
     op: &mut impl LinearOperator,
     b: &[Real],
@@ -110,7 +140,7 @@ pub fn solve(
     method: Method,
     stop: Stop,
     observable: Option<&[Real]>,
-    mut monitor: impl FnMut(usize, Real, Option<Real>),
+    mut monitor: impl FnMut(&Iteration) -> ControlFlow<()>,
 ) -> Outcome {
     assert_eq!(b.len(), op.dimension());
     assert_eq!(x.len(), op.dimension());
@@ -118,9 +148,10 @@ pub fn solve(
     if b_norm == 0.0 {
         x.fill(0.0);
         return Outcome {
-            iterations: 0,
+            iterations: stop.done,
             residual: 0.0,
             converged: true,
+            interrupted: false,
         };
     }
     match method {
@@ -146,13 +177,13 @@ fn gmres(
     stop: Stop,
     b_norm: Real,
     observable: Option<&[Real]>,
-    monitor: &mut impl FnMut(usize, Real, Option<Real>),
+    monitor: &mut impl FnMut(&Iteration) -> ControlFlow<()>,
 ) -> Outcome {
     let n = op.dimension();
     let mut r = vec![0.0; n];
     let mut beta = residual(op, b, x, &mut r);
     let mut basis: Vec<Vec<Real>> = Vec::with_capacity(m + 1);
-    let mut iterations = 0;
+    let mut iterations = stop.done;
     // Hessenberg columns, Givens rotations (c, s) and the rotated right-hand side.
     let mut h = vec![vec![0.0; m + 1]; m];
     let mut rot = vec![(0.0, 0.0); m];
@@ -163,6 +194,7 @@ fn gmres(
                 iterations,
                 residual: beta / b_norm,
                 converged: beta / b_norm < stop.tolerance,
+                interrupted: false,
             };
         }
         basis.clear();
@@ -174,6 +206,7 @@ fn gmres(
         g.fill(0.0);
         g[0] = beta;
         let mut k = 0;
+        let mut interrupted = false;
         while k < m && iterations < stop.max_iterations {
             let mut w = vec![0.0; n];
             op.apply(&basis[k], &mut w);
@@ -220,7 +253,16 @@ fn gmres(
                         .map(|(a, b)| a * b)
                         .sum::<Real>()
             });
-            monitor(iterations, estimate, observed);
+            let step = Iteration {
+                iterations,
+                residual: estimate,
+                observed,
+                restart_point: None,
+            };
+            if monitor(&step).is_break() {
+                interrupted = true;
+                break;
+            }
         }
         // The correction's coefficients, then x += V y.
         let y = back_substitute(&h, &g, k);
@@ -228,7 +270,28 @@ fn gmres(
             axpy(*yi, v, x);
         }
         beta = residual(op, b, x, &mut r);
-        monitor(iterations, beta / b_norm, observable.map(|l| dot(l, x)));
+        if interrupted {
+            return Outcome {
+                iterations,
+                residual: beta / b_norm,
+                converged: false,
+                interrupted,
+            };
+        }
+        let step = Iteration {
+            iterations,
+            residual: beta / b_norm,
+            observed: observable.map(|l| dot(l, x)),
+            restart_point: Some(x),
+        };
+        if monitor(&step).is_break() && beta / b_norm >= stop.tolerance {
+            return Outcome {
+                iterations,
+                residual: beta / b_norm,
+                converged: false,
+                interrupted: true,
+            };
+        }
     }
 }
 
@@ -253,7 +316,7 @@ fn bicgstab(
     stop: Stop,
     b_norm: Real,
     observable: Option<&[Real]>,
-    monitor: &mut impl FnMut(usize, Real, Option<Real>),
+    monitor: &mut impl FnMut(&Iteration) -> ControlFlow<()>,
 ) -> Outcome {
     let n = op.dimension();
     let mut r = vec![0.0; n];
@@ -261,7 +324,8 @@ fn bicgstab(
     let r0 = r.clone();
     let (mut p, mut v, mut s, mut t) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let (mut rho, mut alpha, mut omega) = (1.0, 1.0, 1.0);
-    let mut iterations = 0;
+    let mut iterations = stop.done;
+    let mut interrupted = false;
     while res / b_norm >= stop.tolerance && iterations < stop.max_iterations {
         let rho_new = dot(&r0, &r);
         if rho_new == 0.0 || omega == 0.0 {
@@ -292,14 +356,24 @@ fn bicgstab(
             .zip(&t)
             .for_each(|((r, s), t)| *r = s - omega * t);
         res = norm(&r);
-        monitor(iterations, res / b_norm, observable.map(|l| dot(l, x)));
+        let step = Iteration {
+            iterations,
+            residual: res / b_norm,
+            observed: observable.map(|l| dot(l, x)),
+            restart_point: None,
+        };
+        if monitor(&step).is_break() {
+            interrupted = res / b_norm >= stop.tolerance;
+            break;
+        }
     }
     // The recursive residual drifts from the true one in long runs: report the true one.
     let res = residual(op, b, x, &mut r) / b_norm;
     Outcome {
         iterations,
         residual: res,
-        converged: res < stop.tolerance,
+        converged: !interrupted && res < stop.tolerance,
+        interrupted,
     }
 }
 
@@ -340,11 +414,10 @@ mod tests {
         op.apply(&exact, &mut b);
         for method in [Method::Gmres { restart: 30 }, Method::Bicgstab] {
             let mut x = vec![0.0; n];
-            let stop = Stop {
-                tolerance: 1e-10,
-                max_iterations: 5000,
-            };
-            let out = solve(&mut op, &b, &mut x, method, stop, None, |_, _, _| {});
+            let stop = Stop::new(1e-10, 5000);
+            let out = solve(&mut op, &b, &mut x, method, stop, None, |_| {
+                ControlFlow::Continue(())
+            });
             assert!(out.converged, "{method:?}: {out:?}");
             let err = x
                 .iter()
@@ -365,14 +438,12 @@ mod tests {
         let l: Vec<Real> = (0..n).map(|i| (i % 7) as Real).collect();
         let method = Method::Gmres { restart: 30 };
         let run = |op: &mut Tridiagonal, max_iterations: usize| {
-            let stop = Stop {
-                tolerance: 1e-12,
-                max_iterations,
-            };
+            let stop = Stop::new(1e-12, max_iterations);
             let mut seen = Vec::new();
             let mut x = vec![0.0; n];
-            solve(op, &b, &mut x, method, stop, Some(&l), |it, _, u| {
-                seen.push((it, u.unwrap()))
+            solve(op, &b, &mut x, method, stop, Some(&l), |it| {
+                seen.push((it.iterations, it.observed.unwrap()));
+                ControlFlow::Continue(())
             });
             (x, seen)
         };
@@ -386,6 +457,50 @@ mod tests {
                 "iteration {stop_at}: tracked {tracked}, formed {formed}"
             );
         }
+    }
+
+    /// A GMRES solve stopped mid-cycle and resumed from its last restart point ends on the
+    /// uninterrupted solve's iterate, bit for bit, and counts the same iterations.
+    #[test]
+    fn gmres_resumed_from_a_restart_point_repeats_the_uninterrupted_solve() {
+        let n = 250;
+        let mut op = Tridiagonal(n);
+        let b: Vec<Real> = (0..n).map(|i| 1.0 + (i as Real * 0.2).sin()).collect();
+        let method = Method::Gmres { restart: 20 };
+        let stop = Stop::new(1e-11, 10_000);
+        let mut whole = vec![0.0; n];
+        let full = solve(&mut op, &b, &mut whole, method, stop, None, |_| {
+            ControlFlow::Continue(())
+        });
+        assert!(full.converged && full.iterations > 45, "{full:?}");
+        // Interrupt at iteration 45, keeping the last restart point (iteration 40).
+        let mut saved: Option<(usize, Vec<Real>)> = None;
+        let mut x = vec![0.0; n];
+        let cut = solve(&mut op, &b, &mut x, method, stop, None, |it| {
+            if let Some(point) = it.restart_point {
+                saved = Some((it.iterations, point.to_vec()));
+            }
+            if it.iterations >= 45 {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        });
+        assert!(
+            cut.interrupted && !cut.converged && cut.iterations == 45,
+            "{cut:?}"
+        );
+        let (done, mut resumed) = saved.expect("a restart point before the interrupt");
+        assert_eq!(done, 40);
+        let stop = Stop { done, ..stop };
+        let rest = solve(&mut op, &b, &mut resumed, method, stop, None, |_| {
+            ControlFlow::Continue(())
+        });
+        assert_eq!(rest.iterations, full.iterations);
+        assert!(resumed
+            .iter()
+            .zip(&whole)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
     }
 
     #[test]

@@ -16,6 +16,7 @@ use crate::scene::Scene;
 use crate::solvers::integrator::{Instability, TwoPhaseSolver};
 use crate::solvers::model::TwoPhase;
 use crate::solvers::sampler::{run_windowed, window_mean, Protocol, Window};
+use std::ops::ControlFlow;
 
 /// One row of a two-phase history.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -98,6 +99,8 @@ pub fn wetting_first_phases<const D: usize>(scene: &Scene<D>, s0: Real) -> Vec<u
 #[derive(Clone, Debug)]
 pub struct DisplacementOutcome {
     pub converged: bool,
+    /// `on_sample` stopped the run.
+    pub interrupted: bool,
     /// First time the invading phase reached the outlet end of the section (s).
     pub breakthrough_time: Option<Real>,
     pub samples: Vec<TwoPhaseSample>,
@@ -158,7 +161,7 @@ impl<const D: usize> Protocol<D, TwoPhase<D>> for Displacement<'_> {
 pub fn run_displacement<const D: usize>(
     s: &mut TwoPhaseSolver<D>,
     ctl: &TwoPhaseControl,
-    on_sample: impl FnMut(&TwoPhaseSolver<D>, &TwoPhaseSample),
+    on_sample: impl FnMut(&TwoPhaseSolver<D>, &TwoPhaseSample) -> ControlFlow<()>,
 ) -> Result<DisplacementOutcome, Instability> {
     let mut protocol = Displacement {
         ctl,
@@ -168,6 +171,7 @@ pub fn run_displacement<const D: usize>(
     let run = run_windowed(s, &mut protocol, ctl.window, ctl.max_steps, on_sample)?;
     Ok(DisplacementOutcome {
         converged: run.converged,
+        interrupted: run.interrupted,
         breakthrough_time: protocol.breakthrough,
         samples: run.samples,
     })
@@ -178,6 +182,8 @@ pub fn run_displacement<const D: usize>(
 #[derive(Clone, Debug)]
 pub struct SteadyStateOutcome {
     pub converged: bool,
+    /// `on_sample` stopped the run.
+    pub interrupted: bool,
     pub flux: [Real; 2],
     pub kr: [Real; 2],
     pub samples: Vec<TwoPhaseSample>,
@@ -224,7 +230,7 @@ impl<const D: usize> Protocol<D, TwoPhase<D>> for SteadyState<'_> {
 pub fn run_steady_state<const D: usize>(
     s: &mut TwoPhaseSolver<D>,
     ctl: &TwoPhaseControl,
-    on_sample: impl FnMut(&TwoPhaseSolver<D>, &TwoPhaseSample),
+    on_sample: impl FnMut(&TwoPhaseSolver<D>, &TwoPhaseSample) -> ControlFlow<()>,
 ) -> Result<SteadyStateOutcome, Instability> {
     let mut protocol = SteadyState { ctl };
     let run = run_windowed(s, &mut protocol, ctl.window, ctl.max_steps, on_sample)?;
@@ -232,6 +238,7 @@ pub fn run_steady_state<const D: usize>(
     let g = s.params.body_acceleration[ctl.section.axis];
     Ok(SteadyStateOutcome {
         converged: run.converged,
+        interrupted: run.interrupted,
         flux,
         kr: relative_permeability(flux, &ctl.fluids, g, ctl.k),
         samples: run.samples,

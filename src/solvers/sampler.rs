@@ -5,6 +5,7 @@
 use crate::math::Real;
 use crate::solvers::integrator::{FlowSolver, Instability};
 use crate::solvers::model::Model;
+use std::ops::ControlFlow;
 
 /// The stretch of simulated time a steady-state test looks at, and how often it samples.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -53,36 +54,48 @@ pub trait Protocol<const D: usize, M> {
 /// How a windowed run ended.
 #[derive(Clone, Debug)]
 pub struct Sampled<S> {
-    /// Whether the protocol found the history steady (else the step cap came first).
+    /// Whether the protocol found the history steady (else the step cap came first, or
+    /// `on_sample` stopped the run).
     pub converged: bool,
+    /// `on_sample` stopped the run before it was steady.
+    pub interrupted: bool,
     /// The samples, the initial state's first.
     pub samples: Vec<S>,
 }
 
 /// Run `s` under `protocol`, a sample every `window.interval()`, until the samples are steady
 /// or `max_steps` steps in all; no steps after the stop. `on_sample` sees each sample after
-/// the stability check (for progress and snapshots of the last good state).
+/// the stability check (for progress and snapshots of the last good state) and may break to
+/// end the run there.
 pub fn run_windowed<const D: usize, M: Model<D>, P: Protocol<D, M>>(
     s: &mut FlowSolver<D, M>,
     protocol: &mut P,
     window: Window,
     max_steps: usize,
-    mut on_sample: impl FnMut(&FlowSolver<D, M>, &P::Sample),
+    mut on_sample: impl FnMut(&FlowSolver<D, M>, &P::Sample) -> ControlFlow<()>,
 ) -> Result<Sampled<P::Sample>, Instability> {
     let interval = window.interval();
     let first = protocol.sample(s);
-    on_sample(s, &first);
+    let mut stop = on_sample(s, &first);
     let mut samples = vec![first];
     loop {
+        if stop.is_break() {
+            return Ok(Sampled {
+                converged: false,
+                interrupted: true,
+                samples,
+            });
+        }
         s.advance_capped(s.time + interval, max_steps, |s| protocol.after_step(s))?;
         s.check()?;
         let sample = protocol.sample(s);
-        on_sample(s, &sample);
+        stop = on_sample(s, &sample);
         samples.push(sample);
         let steady = protocol.is_steady(&samples, window.samples);
         if steady || s.steps >= max_steps {
             return Ok(Sampled {
                 converged: steady,
+                interrupted: false,
                 samples,
             });
         }

@@ -31,6 +31,7 @@ use crate::physics::{lattice_laplacian_factor, lattice_number_density, PairKerne
 use crate::scene::Scene;
 use crate::solvers::krylov::{self, LinearOperator, Method, Outcome, Stop};
 use rayon::prelude::*;
+use std::ops::ControlFlow;
 
 /// The fluid's properties and the drive.
 #[derive(Clone, Copy, Debug)]
@@ -361,7 +362,9 @@ impl<const D: usize> StokesSystem<D> {
     }
 
     /// Solve for the steady flow under `body_acceleration` from the scaled initial guess
-    /// `guess` (zeros when `None`). `on_progress` sees the residual after each iteration.
+    /// `guess` (zeros when `None`). `on_progress` sees the residual after each iteration and,
+    /// where the solve can be resumed exactly from it, the scaled iterate (a checkpoint);
+    /// it may break to stop the solve early.
     pub fn solve(
         &mut self,
         body_acceleration: Vector<D>,
@@ -369,7 +372,7 @@ impl<const D: usize> StokesSystem<D> {
         method: Method,
         stop: Stop,
         axis: usize,
-        mut on_progress: impl FnMut(&Progress),
+        mut on_progress: impl FnMut(&Progress, Option<&[Real]>) -> ControlFlow<()>,
     ) -> StokesSolution<D> {
         let n = self.unknowns();
         let zeros = vec![0.0; n];
@@ -386,12 +389,13 @@ impl<const D: usize> StokesSystem<D> {
             method,
             stop,
             Some(&observable),
-            |it, res, u| {
-                on_progress(&Progress {
-                    iteration: it,
-                    residual: res,
-                    darcy_velocity: u,
-                })
+            |it| {
+                let progress = Progress {
+                    iteration: it.iterations,
+                    residual: it.residual,
+                    darcy_velocity: it.observed,
+                };
+                on_progress(&progress, it.restart_point)
             },
         );
         self.solution(&y, outcome)

@@ -1,0 +1,194 @@
+//! Stop signals: `porekit flow` stopped by SIGINT or SIGTERM writes its state and a
+//! flow.json marked interrupted and exits 130 or 143; a steady solve resumed from its
+//! checkpoint ends on the uninterrupted solve's result, bit for bit.
+
+mod common;
+
+use porekit::io::image::{write_png, RawImage};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A 32 x 32 periodic image with two solid disks, meshed into `dir/scene.h5`.
+fn scene(dir: &Path) -> PathBuf {
+    let n = 32;
+    let data = (0..n * n)
+        .map(|k| {
+            let (x, y) = ((k % n) as f64 + 0.5, (k / n) as f64 + 0.5);
+            let disk = |cx: f64, cy: f64, r: f64| (x - cx).powi(2) + (y - cy).powi(2) < r * r;
+            if disk(10.0, 12.0, 6.0) || disk(24.0, 22.0, 5.0) {
+                255
+            } else {
+                0
+            }
+        })
+        .collect();
+    let image = dir.join("disks.png");
+    let img = RawImage {
+        dims: vec![n, n],
+        data,
+        bits: 8,
+    };
+    write_png(&image, &img).unwrap();
+    let scene = dir.join("scene.h5");
+    common::mesh_periodic_image(&image, &scene);
+    scene
+}
+
+fn spawn(args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_porekit"))
+        .args(["--threads", "2", "-q"])
+        .args(args)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("cannot start porekit")
+}
+
+fn signal(child: &Child, name: &str) {
+    let ok = Command::new("kill")
+        .args(["-s", name, &child.id().to_string()])
+        .status()
+        .expect("cannot run kill")
+        .success();
+    assert!(ok, "kill -s {name} failed");
+}
+
+/// Wait until `path` exists (the run is past that point), for at most a minute.
+fn wait_for(path: &Path, child: &mut Child) {
+    let start = Instant::now();
+    while !path.exists() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "porekit ended before writing {}",
+            path.display()
+        );
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no {}",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn flow_json(dir: &Path) -> Value {
+    serde_json::from_slice(&std::fs::read(dir.join("flow.json")).unwrap()).unwrap()
+}
+
+/// SIGINT stops a steady solve at once: exit 130, state and flow.json marked interrupted, a
+/// checkpoint at a GMRES restart. `--resume` continues from it, and the result equals an
+/// uninterrupted solve of the same number of iterations to the bit. The tolerance is out of
+/// reach, so the solve runs until it is stopped, wherever the machine's speed puts it.
+#[test]
+fn sigint_checkpoints_a_steady_solve_and_resume_repeats_it_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = scene(dir.path());
+    let cut = dir.path().join("cut");
+    let common_flags = ["--restart", "20", "--tolerance", "1e-300"];
+    let mut child = spawn(
+        &[
+            &["flow", s(&scene), "-o", s(&cut), "--checkpoint-every", "0"][..],
+            &common_flags,
+            &["--max-iterations", "100000000"],
+        ]
+        .concat(),
+    );
+    wait_for(&cut.join("checkpoint.h5"), &mut child);
+    signal(&child, "INT");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("SIGINT") && err.contains("--resume"), "{err}");
+    let j = flow_json(&cut);
+    assert_eq!(j["interrupted"], true, "{j}");
+    assert_eq!(j["converged"], false, "{j}");
+    assert!(cut.join("state.h5").is_file() && cut.join("history.csv").is_file());
+    let saved = porekit::io::checkpoint::read_checkpoint(&cut.join("checkpoint.h5")).unwrap();
+    assert!(
+        saved.iterations > 0 && saved.iterations.is_multiple_of(20),
+        "{saved:?}"
+    );
+
+    // Resume to a cap 60 iterations past the checkpoint, and solve the same cap in one go.
+    let cap = (saved.iterations + 60).to_string();
+    let resumed = common::porekit(
+        &[
+            &["-q", "flow", s(&scene), "-o", s(&cut), "--resume"][..],
+            &common_flags,
+            &["--max-iterations", &cap],
+        ]
+        .concat(),
+    );
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    let whole = dir.path().join("whole");
+    let once = common::porekit(
+        &[
+            &["-q", "flow", s(&scene), "-o", s(&whole)][..],
+            &common_flags,
+            &["--max-iterations", &cap],
+        ]
+        .concat(),
+    );
+    assert!(
+        once.status.success(),
+        "{}",
+        String::from_utf8_lossy(&once.stderr)
+    );
+    let (a, b) = (flow_json(&cut), flow_json(&whole));
+    assert_eq!(a["resumed_from_iteration"], saved.iterations, "{a}");
+    assert_eq!(a["iterations"], b["iterations"]);
+    let bits = |j: &Value| j["permeability_m2"].as_f64().unwrap().to_bits();
+    assert_eq!(
+        bits(&a),
+        bits(&b),
+        "{} vs {}",
+        a["permeability_m2"],
+        b["permeability_m2"]
+    );
+    assert_eq!(a["residual"], b["residual"]);
+    // A finished solve removes its checkpoint, so a later --resume cannot pick up a stale one.
+    assert!(!cut.join("checkpoint.h5").exists());
+}
+
+/// SIGTERM stops a Lagrangian run at its next sample: exit 143, flow.json marked
+/// interrupted, the state written.
+#[test]
+fn sigterm_stops_a_lagrangian_run_with_its_state_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = scene(dir.path());
+    let out_dir = dir.path().join("run");
+    let mut child = spawn(&[
+        "flow",
+        s(&scene),
+        "-o",
+        s(&out_dir),
+        "--solver",
+        "lagrangian",
+        "--tolerance",
+        "1e-15",
+        "--max-steps",
+        "100000000",
+    ]);
+    wait_for(&out_dir, &mut child);
+    std::thread::sleep(Duration::from_millis(500));
+    signal(&child, "TERM");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(143), "{err}");
+    let j = flow_json(&out_dir);
+    assert_eq!(j["interrupted"], true, "{j}");
+    assert!(j["runs"][0]["steps"].as_u64().unwrap() > 0, "{j}");
+    assert!(out_dir.join("state.h5").is_file());
+    assert!(!out_dir.join("checkpoint.h5").exists());
+}
