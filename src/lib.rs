@@ -26,3 +26,4 @@ pub mod pipeline;
 pub mod scene;
 pub mod seeding;
 pub mod solvers;
+pub mod volume;

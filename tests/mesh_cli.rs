@@ -414,10 +414,36 @@ fn hdf5_dataset() {
             .write(&arr)
             .unwrap();
     }
+    // Written as im[z, y, x]: --array-axes zyx says so.
     let spec = format!("{}:/vol", h5.display());
     let info = mesh_ok(
         dir.path(),
         "scene",
+        &[
+            "--image",
+            &spec,
+            "--voxel-size",
+            VOXEL_ARG,
+            "--array-axes",
+            "zyx",
+        ],
+    );
+    check_spheres_3d(&info);
+    // The same volume as im[x, y, z], the default.
+    let h5 = dir.path().join("volume_xyz.h5");
+    {
+        let file = hdf5::File::create(&h5).unwrap();
+        file.new_dataset::<u8>()
+            .shape([nx, ny, nz])
+            .create("vol")
+            .unwrap()
+            .write(&arr.t().as_standard_layout())
+            .unwrap();
+    }
+    let spec = format!("{}:/vol", h5.display());
+    let info = mesh_ok(
+        dir.path(),
+        "scene_xyz",
         &["--image", &spec, "--voxel-size", VOXEL_ARG],
     );
     check_spheres_3d(&info);
@@ -704,10 +730,32 @@ fn solid_value_selects_solid() {
         _ => 200,
     });
     write_png(&png, &img).unwrap();
+    // Three grey values: no default segmentation.
+    let refused = dir.path().join("default.h5");
+    let o = mesh(&[
+        "--image",
+        s(&png),
+        "--voxel-size",
+        VOXEL_ARG,
+        "-o",
+        s(&refused),
+    ]);
+    assert_bad(
+        &o,
+        &["grey.png", "0, 100, 200", "--solid-value"],
+        &[&refused],
+    );
     let default = mesh_ok(
         dir.path(),
-        "default",
-        &["--image", s(&png), "--voxel-size", VOXEL_ARG],
+        "pore0",
+        &[
+            "--image",
+            s(&png),
+            "--voxel-size",
+            VOXEL_ARG,
+            "--pore-value",
+            "0",
+        ],
     );
     let only100 = mesh_ok(
         dir.path(),
@@ -745,7 +793,7 @@ fn solid_value_selects_solid() {
         f(&default, "porosity"),
         want_default,
         1e-9,
-        "default porosity",
+        "--pore-value 0 porosity",
     );
     assert_close(
         f(&only100, "porosity"),

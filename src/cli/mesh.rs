@@ -2,9 +2,11 @@
 //! (`--voxel-size` <-> `voxel-size = ...`); flags override the file.
 
 use super::flags_over_config;
+use crate::io::image::{ArrayAxes, Endian, RawLayout};
 use crate::kernel::KernelKind;
 use crate::math::Axis;
 use crate::pipeline::mesh::{Input, Lateral, MeshSettings};
+use crate::volume::{SampleType, Segmentation};
 use anyhow::{bail, Context};
 use clap::Args;
 use serde::{Deserialize, Serialize};
@@ -14,8 +16,11 @@ use std::path::PathBuf;
 #[serde(rename_all = "kebab-case", deny_unknown_fields)]
 #[command(group = clap::ArgGroup::new("input").args(["image", "packing", "config"]).required(true).multiple(true))]
 pub struct MeshArgs {
-    /// Segmented image: PNG/TIFF (2D), multi-page TIFF, folder of numbered slices,
-    /// raw file (with --dims, --dtype) or HDF5 dataset `file.h5:/path` (3D).
+    /// Segmented image: PNG or TIFF (2D); multi-page TIFF (pages are z), folder of numbered
+    /// slices, .npy, HDF5/NetCDF dataset `file.h5:/path` (or `file.nc:/var`), VTK ImageData
+    /// .vti, NRRD .nrrd/.nhdr, MetaImage .mhd/.mha, or a raw file (with --dims, --dtype).
+    /// Arrays (.npy, HDF5, NetCDF) are im[x, y, z] as in porespy (see --array-axes); bool
+    /// volumes are True = pore.
     #[arg(long)]
     pub image: Option<PathBuf>,
     /// Generated grain packing (TOML).
@@ -31,22 +36,39 @@ pub struct MeshArgs {
     /// Also write the scene as VTU for ParaView.
     #[arg(long)]
     pub vtk: Option<PathBuf>,
-    /// Voxel edge length (m); required for images.
+    /// Voxel edge length (m). Default: from the file (ImageJ TIFF, .vti Spacing, NRRD,
+    /// MetaImage); the flag wins when both are there.
     #[arg(long)]
     pub voxel_size: Option<f64>,
-    /// Grey value that is solid (repeatable). Default: every nonzero value is solid.
-    #[arg(long = "solid-value")]
+    /// Value that is solid, every other value pore (repeatable). Default: bool volumes
+    /// True = pore; numeric volumes must be binary, 0 = pore and the other value solid.
+    #[arg(long = "solid-value", allow_negative_numbers = true)]
     #[serde(default)]
-    pub solid_value: Vec<u16>,
+    pub solid_value: Vec<i64>,
+    /// Value that is pore, every other value solid (repeatable); e.g. 1 for a 0/1 image
+    /// written by porespy.
+    #[arg(long = "pore-value", allow_negative_numbers = true)]
+    #[serde(default)]
+    pub pore_value: Vec<i64>,
+    /// Values above T are solid, values at or below T pore (grey-level images).
+    #[arg(long, allow_negative_numbers = true)]
+    pub threshold: Option<f64>,
+    /// Axes of a .npy, HDF5 or NetCDF array: xyz (im[x, y, z], porespy; default) or zyx
+    /// (im[z, y, x], as tifffile and SimpleITK arrays are).
+    #[arg(long)]
+    pub array_axes: Option<String>,
     /// Crop in voxels: x0:x1,y0:y1[,z0:z1] (half-open).
     #[arg(long)]
     pub crop: Option<String>,
     /// Raw image dimensions X,Y[,Z].
     #[arg(long)]
     pub dims: Option<String>,
-    /// Raw sample type: u8 or u16.
+    /// Raw sample type: bool, u8, u16, u32, u64, i8, i16, i32, i64, f32, f64; default u8.
     #[arg(long)]
     pub dtype: Option<String>,
+    /// Raw byte order: little (default) or big.
+    #[arg(long)]
+    pub endian: Option<String>,
     /// Particles per voxel (spacing = voxel / K^(1/dim)); default 1.
     #[arg(long)]
     pub particles_per_voxel: Option<f64>,
@@ -90,19 +112,30 @@ impl MeshArgs {
             (None, None) => bail!("no input: give --image PATH or --packing FILE.toml"),
             (None, Some(p)) => Input::Packing(p.clone()),
             (Some(path), None) => {
-                let voxel_size = a
-                    .voxel_size
-                    .context("--voxel-size (m) is required for image input")?;
-                if !(voxel_size.is_finite() && voxel_size > 0.0) {
-                    bail!("--voxel-size must be a positive length in metres, got {voxel_size}");
+                if let Some(v) = a.voxel_size {
+                    if !(v.is_finite() && v > 0.0) {
+                        bail!("--voxel-size must be a positive length in metres, got {v}");
+                    }
                 }
-                let raw = match (&a.dims, &a.dtype) {
-                    (Some(d), t) => Some((
-                        parse_list(d, "--dims")?,
-                        parse_dtype(t.as_deref().unwrap_or("u8"))?,
-                    )),
-                    (None, Some(_)) => bail!("--dtype needs --dims (raw images only)"),
-                    (None, None) => None,
+                let raw = match (&a.dims, &a.dtype, &a.endian) {
+                    (Some(d), t, e) => Some(RawLayout {
+                        dims: parse_list(d, "--dims")?,
+                        dtype: parse_dtype(t.as_deref().unwrap_or("u8"))?,
+                        endian: match e.as_deref() {
+                            None => Endian::Little,
+                            Some(e) => Endian::parse(e).with_context(|| {
+                                format!("--endian must be little or big, got {e:?}")
+                            })?,
+                        },
+                    }),
+                    (None, Some(_), _) => bail!("--dtype needs --dims (raw images only)"),
+                    (None, None, Some(_)) => bail!("--endian needs --dims (raw images only)"),
+                    (None, None, None) => None,
+                };
+                let array_axes = match a.array_axes.as_deref() {
+                    None => ArrayAxes::Xyz,
+                    Some(t) => ArrayAxes::parse(t)
+                        .with_context(|| format!("--array-axes must be xyz or zyx, got {t:?}"))?,
                 };
                 let crop = a.crop.as_deref().map(parse_crop).transpose()?;
                 let ppv = a.particles_per_voxel.unwrap_or(1.0);
@@ -112,8 +145,9 @@ impl MeshArgs {
                 Input::Image {
                     path: path.clone(),
                     raw,
-                    voxel_size,
-                    solid_values: a.solid_value.clone(),
+                    array_axes,
+                    voxel_size: a.voxel_size,
+                    segmentation: segmentation(&a)?,
                     crop,
                     particles_per_voxel: ppv,
                 }
@@ -177,11 +211,42 @@ fn parse_list(text: &str, flag: &str) -> anyhow::Result<Vec<usize>> {
     Ok(v)
 }
 
-fn parse_dtype(text: &str) -> anyhow::Result<crate::io::image::RawDtype> {
-    match text {
-        "u8" => Ok(crate::io::image::RawDtype::U8),
-        "u16" => Ok(crate::io::image::RawDtype::U16),
-        other => bail!("--dtype must be u8 or u16, got {other:?}"),
+fn parse_dtype(text: &str) -> anyhow::Result<SampleType> {
+    SampleType::parse(text)
+        .with_context(|| format!("--dtype must be one of {}, got {text:?}", SampleType::NAMES))
+}
+
+/// The one segmentation rule the flags ask for, if any; two rules at once are an error.
+fn segmentation(a: &MeshArgs) -> anyhow::Result<Option<Segmentation>> {
+    let mut given = Vec::new();
+    if !a.solid_value.is_empty() {
+        given.push((
+            "--solid-value",
+            Segmentation::SolidValues(a.solid_value.clone()),
+        ));
+    }
+    if !a.pore_value.is_empty() {
+        given.push((
+            "--pore-value",
+            Segmentation::PoreValues(a.pore_value.clone()),
+        ));
+    }
+    if let Some(t) = a.threshold {
+        if !t.is_finite() {
+            bail!("--threshold must be a finite number, got {t}");
+        }
+        given.push(("--threshold", Segmentation::Threshold(t)));
+    }
+    match given.len() {
+        0 | 1 => Ok(given.pop().map(|(_, rule)| rule)),
+        _ => bail!(
+            "{} say how to segment the image in different ways: give one of them",
+            given
+                .iter()
+                .map(|(f, _)| *f)
+                .collect::<Vec<_>>()
+                .join(" and ")
+        ),
     }
 }
 

@@ -1,7 +1,8 @@
 //! Files: the only module that opens them.
 //!
 //! - [`image`]: segmented images (PNG, TIFF pages or stacks, folders of slices, raw volumes,
-//!   HDF5 datasets) read into a [`image::RawImage`], and TIFF/PNG writers for samples and tests.
+//!   HDF5/NetCDF datasets, .npy, .vti, NRRD, MetaImage) read into a [`crate::volume::Volume`],
+//!   and TIFF/PNG writers for samples and tests.
 //! - [`scene_file`]: the HDF5 scene file of `porekit mesh` (DESIGN.md "Scene file"), and the
 //!   same layout with extra per-particle fields for state and checkpoint files.
 //! - [`vtk`]: ParaView output (`.vtu` point clouds, `.pvd` time series).

@@ -1,12 +1,13 @@
 //! `porekit mesh`: image or packing -> level set -> particles -> scene file.
 
 use crate::geometry::{edt, packing, smooth_grid, GridLevelSet, LevelSet, SceneGeometry};
-use crate::io::image::{read_image, ImageSource, RawDtype, RawImage};
+use crate::io::image::{read_volume, ArrayAxes, ImageSource, RawLayout};
 use crate::kernel::{Kernel, KernelKind};
 use crate::math::{axis_name, Axis, Domain, Real, Vector};
 use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use crate::seeding::{build_scene, MeshParams, RelaxParams};
-use crate::{info, io};
+use crate::volume::{segment, Segmentation, Segmented, Volume};
+use crate::{info, io, warn};
 use anyhow::{bail, Context};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -15,10 +16,14 @@ use std::time::Instant;
 pub enum Input {
     Image {
         path: PathBuf,
-        /// Raw file: dims and sample type.
-        raw: Option<(Vec<usize>, RawDtype)>,
-        voxel_size: Real,
-        solid_values: Vec<u16>,
+        /// Raw file: dims, sample type and byte order.
+        raw: Option<RawLayout>,
+        /// Which axis of a `.npy` / HDF5 / NetCDF array is x.
+        array_axes: ArrayAxes,
+        /// Voxel edge length (m) from the command line; else the file's metadata.
+        voxel_size: Option<Real>,
+        /// The segmentation asked for; `None`: the default for the volume's type.
+        segmentation: Option<Segmentation>,
         crop: Option<Vec<(usize, usize)>>,
         particles_per_voxel: Real,
     },
@@ -49,12 +54,6 @@ pub struct MeshSettings {
     pub source: String,
 }
 
-/// Segmented image ready for meshing: solid mask, x fastest.
-struct Segmented {
-    dims: Vec<usize>,
-    solid: Vec<bool>,
-}
-
 /// Run the stage and write the outputs.
 pub fn run(s: &MeshSettings) -> anyhow::Result<()> {
     let input = match &s.input {
@@ -70,8 +69,11 @@ pub fn run(s: &MeshSettings) -> anyhow::Result<()> {
     let start = Instant::now();
     match &s.input {
         Input::Image { .. } => {
-            let (seg, read_s) = read_segmented(s)?;
-            crate::with_dim!(seg.dims.len(), mesh_image(s, &seg, read_s, start))
+            let (seg, voxel_size, read_s) = read_segmented(s)?;
+            crate::with_dim!(
+                seg.dims.len(),
+                mesh_image(s, &seg, voxel_size, read_s, start)
+            )
         }
         Input::Packing(file) => {
             let text = std::fs::read_to_string(file)
@@ -82,11 +84,14 @@ pub fn run(s: &MeshSettings) -> anyhow::Result<()> {
     }
 }
 
-fn read_segmented(s: &MeshSettings) -> anyhow::Result<(Segmented, f64)> {
+/// Read, crop and segment the image; also the voxel size in force and the read time.
+fn read_segmented(s: &MeshSettings) -> anyhow::Result<(Segmented, Real, f64)> {
     let Input::Image {
         path,
         raw,
-        solid_values,
+        array_axes,
+        voxel_size,
+        segmentation,
         crop,
         ..
     } = &s.input
@@ -94,77 +99,88 @@ fn read_segmented(s: &MeshSettings) -> anyhow::Result<(Segmented, f64)> {
         unreachable!()
     };
     let t = Instant::now();
-    let source = match raw {
-        Some((dims, dtype)) => ImageSource::Raw {
-            path: path.clone(),
-            dims: dims.clone(),
-            dtype: *dtype,
-        },
-        None => ImageSource::File(path.clone()),
+    let source = ImageSource {
+        path: path.clone(),
+        raw: raw.clone(),
+        array_axes: *array_axes,
     };
-    let mut img = read_image(&source)?;
     // A 3D stack of one slice is a 2D image.
-    if img.dims.len() == 3 && img.dims[2] == 1 {
-        img.dims.pop();
-    }
+    let mut volume = read_volume(&source)?.squeeze_z();
+    let shown = path.display();
+    let voxel_size = choose_voxel_size(&volume, *voxel_size, path)?;
     if let Some(crop) = crop {
-        img = crop_image(&img, crop, path)?;
+        volume = crop_volume(volume, crop, path)?;
     }
-    let solid: Vec<bool> = if solid_values.is_empty() {
-        img.data.iter().map(|&v| v != 0).collect()
-    } else {
-        for &v in solid_values {
-            if !img.data.contains(&v) {
-                bail!(
-                    "image {}: --solid-value {v} does not occur in the image",
-                    path.display()
+    let rule = Segmentation::choose(&volume, segmentation.as_ref())
+        .with_context(|| format!("image {shown}"))?;
+    let dims = volume
+        .dims()
+        .iter()
+        .map(|n| n.to_string())
+        .collect::<Vec<_>>()
+        .join("×");
+    info!(
+        "image {shown}: {dims} voxels of {}, {voxel_size:e} m; segmentation: {rule}",
+        volume.voxels.sample_type()
+    );
+    if rule == Segmentation::ZeroPore && volume.voxels.distinct_values(2).0 == [0.0, 1.0] {
+        warn!(
+            "image {shown} holds 0 and 1, read as 0 = pore, 1 = solid; porespy and most \
+             Python tools write 1 = pore: give --pore-value 1 if so"
+        );
+    }
+    let seg = segment(&volume, &rule).with_context(|| format!("image {shown}"))?;
+    info!("image {shown}: porosity {:.4} before meshing", seg.porosity);
+    Ok((seg, voxel_size, t.elapsed().as_secs_f64()))
+}
+
+/// The voxel size: `--voxel-size` when given (said when the file states another), else the
+/// file's, which must then be isotropic.
+fn choose_voxel_size(volume: &Volume, flag: Option<Real>, path: &Path) -> anyhow::Result<Real> {
+    let shown = path.display();
+    let dim = volume.dim;
+    match (flag, &volume.voxel_size) {
+        (Some(v), Some(meta)) => {
+            let differs = meta.metres[..dim].iter().any(|&m| (m - v).abs() > 1e-6 * v);
+            if differs {
+                info!(
+                    "image {shown}: --voxel-size {v:e} m wins over {:?} m from {}",
+                    &meta.metres[..dim],
+                    meta.from
                 );
             }
+            Ok(v)
         }
-        img.data.iter().map(|v| solid_values.contains(v)).collect()
-    };
-    let n_solid = solid.iter().filter(|&&b| b).count();
-    if n_solid == 0 {
-        bail!(
-            "image {}: no solid voxels (with {}); nothing to mesh",
-            path.display(),
-            solid_rule(solid_values)
-        );
-    }
-    if n_solid == solid.len() {
-        bail!(
-            "image {}: no pore voxels (with {}); nothing can flow",
-            path.display(),
-            solid_rule(solid_values)
-        );
-    }
-    Ok((
-        Segmented {
-            dims: img.dims,
-            solid,
-        },
-        t.elapsed().as_secs_f64(),
-    ))
-}
-
-fn solid_rule(values: &[u16]) -> String {
-    if values.is_empty() {
-        "nonzero = solid".into()
-    } else {
-        format!("solid values {values:?}")
+        (Some(v), None) => Ok(v),
+        (None, Some(meta)) => {
+            let Some(v) = meta.isotropic(dim) else {
+                bail!(
+                    "image {shown}: {} gives anisotropic voxels {:?} m; porekit needs cubic \
+                     voxels: resample, or give --voxel-size (m) to use one edge length",
+                    meta.from,
+                    &meta.metres[..dim]
+                );
+            };
+            info!("image {shown}: voxel size {v:e} m from {}", meta.from);
+            Ok(v)
+        }
+        (None, None) => {
+            bail!("image {shown} states no voxel size: --voxel-size (m) is required for this image")
+        }
     }
 }
 
-fn crop_image(img: &RawImage, crop: &[(usize, usize)], path: &Path) -> anyhow::Result<RawImage> {
-    if crop.len() != img.dims.len() {
+fn crop_volume(volume: Volume, crop: &[(usize, usize)], path: &Path) -> anyhow::Result<Volume> {
+    let dims = volume.dims();
+    if crop.len() != dims.len() {
         bail!(
             "image {}: --crop has {} ranges but the image is {}D",
             path.display(),
             crop.len(),
-            img.dims.len()
+            dims.len()
         );
     }
-    for (a, (&(lo, hi), &n)) in crop.iter().zip(&img.dims).enumerate() {
+    for (a, (&(lo, hi), &n)) in crop.iter().zip(&dims).enumerate() {
         if hi > n {
             bail!(
                 "image {}: --crop {lo}:{hi} along {} lies outside the image (size {n})",
@@ -173,20 +189,11 @@ fn crop_image(img: &RawImage, crop: &[(usize, usize)], path: &Path) -> anyhow::R
             );
         }
     }
-    let dims: Vec<usize> = crop.iter().map(|(lo, hi)| hi - lo).collect();
-    let (nx, ny) = (img.dims[0], img.dims[1]);
-    let mut data = Vec::with_capacity(dims.iter().product());
-    let (z0, z1) = if dims.len() == 3 { crop[2] } else { (0, 1) };
-    for z in z0..z1 {
-        for y in crop[1].0..crop[1].1 {
-            let row = (z * ny + y) * nx;
-            data.extend_from_slice(&img.data[row + crop[0].0..row + crop[0].1]);
-        }
-    }
-    Ok(RawImage {
-        dims,
-        data,
-        bits: img.bits,
+    let mut ranges = [(0, 1); 3];
+    ranges[..crop.len()].copy_from_slice(crop);
+    Ok(Volume {
+        voxels: volume.voxels.crop(ranges),
+        ..volume
     })
 }
 
@@ -232,17 +239,18 @@ fn layout<const D: usize>(
 fn mesh_image<const D: usize>(
     s: &MeshSettings,
     seg: &Segmented,
+    voxel_size: Real,
     read_s: f64,
     start: Instant,
 ) -> anyhow::Result<()> {
     let Input::Image {
-        voxel_size,
         particles_per_voxel,
         ..
     } = &s.input
     else {
         unreachable!()
     };
+    let voxel_size = &voxel_size;
     let spacing = voxel_size / particles_per_voxel.powf(1.0 / D as Real);
     let mut size = Vector::<D>::zeros();
     for a in 0..D {
@@ -270,8 +278,7 @@ fn mesh_image<const D: usize>(
         values,
     };
     let edt_s = t.elapsed().as_secs_f64();
-    let porosity_image =
-        seg.solid.iter().filter(|&&b| !b).count() as Real / seg.solid.len() as Real;
+    let porosity_image = seg.porosity;
     // Buffers are pure pore: porosity of the geometry within the domain.
     let sample_fraction = size[lay.flow_axis] / lay.domain.lengths()[lay.flow_axis];
     let porosity = porosity_image * sample_fraction + (1.0 - sample_fraction);
