@@ -3,7 +3,7 @@
 //! Plain data, no file format: `io::scene` maps it to and from HDF5.
 
 use crate::kernel::KernelKind;
-use crate::math::{Domain, Real};
+use crate::math::{Domain, Real, Vector};
 use crate::particles::ParticleSet;
 use serde::{Deserialize, Serialize};
 
@@ -33,9 +33,79 @@ pub struct Scene<const D: usize> {
     pub source: String,
     /// Quality and bookkeeping of the meshing run.
     pub report: MeshReport,
+    /// The voxel grid of the source image; `None`: the scene box at the particle spacing
+    /// ([`Scene::voxel_grid`]).
+    pub grid: Option<VoxelGrid<D>>,
+}
+
+/// A voxel grid in a scene: where results are written one value per voxel so that they
+/// overlay the source image (`porekit export --grid`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VoxelGrid<const D: usize> {
+    /// Voxels per axis.
+    pub dims: [usize; D],
+    /// Voxel edge (m).
+    pub voxel_size: Real,
+    /// Lower corner of voxel 0 in scene coordinates (m); an image starts after the inlet
+    /// buffer.
+    pub origin: Vector<D>,
+    /// Lower corner of voxel 0 in the coordinates of the source image (m): the crop offset
+    /// times the voxel size, zero without a crop.
+    pub image_origin: Vector<D>,
+}
+
+impl<const D: usize> VoxelGrid<D> {
+    /// Number of voxels.
+    pub fn len(&self) -> usize {
+        self.dims.iter().product()
+    }
+
+    /// True when the grid has no voxels.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The box `domain` in cubes of edge `spacing` (a partial last voxel rounds to the
+    /// nearer count), starting at its lower corner.
+    pub fn covering(domain: &Domain<D>, spacing: Real) -> Self {
+        let lengths = domain.lengths();
+        Self {
+            dims: std::array::from_fn(|a| ((lengths[a] / spacing).round() as usize).max(1)),
+            voxel_size: spacing,
+            origin: domain.min,
+            image_origin: domain.min,
+        }
+    }
+
+    /// Positive dims and voxel size, finite corners; the error names the attribute.
+    pub fn check(&self) -> Result<(), String> {
+        if self.dims.contains(&0) {
+            return Err(format!(
+                "attribute `grid_dims` = {:?} must be positive",
+                self.dims
+            ));
+        }
+        if !(self.voxel_size.is_finite() && self.voxel_size > 0.0) {
+            return Err(format!(
+                "attribute `grid_voxel_size` = {:e} must be finite and positive",
+                self.voxel_size
+            ));
+        }
+        if !(self.origin.iter().chain(self.image_origin.iter())).all(|v| v.is_finite()) {
+            return Err("attributes `grid_origin`/`grid_image_origin` must be finite".into());
+        }
+        Ok(())
+    }
 }
 
 impl<const D: usize> Scene<D> {
+    /// The grid results are written on: the source image's, else the scene box at the
+    /// particle spacing.
+    pub fn voxel_grid(&self) -> VoxelGrid<D> {
+        self.grid
+            .unwrap_or_else(|| VoxelGrid::covering(&self.domain, self.spacing))
+    }
+
     /// Every value a run relies on, checked before any work: a finite box with positive
     /// edges, a positive spacing, a smoothing length in `(0.5, 3]` spacings (the range
     /// `porekit mesh` writes) whose kernel fits twice into every periodic edge, a porosity in
@@ -96,6 +166,9 @@ impl<const D: usize> Scene<D> {
                 "dataset `/particles/volume` of particle {i} is {:e}: volumes must be finite and positive",
                 p.volumes[i]
             ));
+        }
+        if let Some(grid) = &self.grid {
+            grid.check()?;
         }
         Ok(())
     }

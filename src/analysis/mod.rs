@@ -1,9 +1,11 @@
 //! Quantities derived from flow fields, as plain numerics: Darcy permeability and its units,
 //! the section's fluxes and saturations ([`Section`]), relative permeabilities, their
-//! crossing, recovery and range checks ([`relperm`]).
+//! crossing, recovery and range checks ([`relperm`]), particle fields on a voxel grid
+//! ([`voxel`]).
 
 pub mod relperm;
 mod section;
+pub mod voxel;
 
 pub use section::Section;
 

@@ -53,11 +53,19 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Write a scene or state file as VTU for ParaView.
+    /// Write a scene or state file for ParaView or numpy: OUT.vtu (every particle with every
+    /// field), or the fields on the image's voxel grid: OUT.vti (cell data), OUT.npy (one
+    /// OUT_<field>.npy per field, indexed [x, y, z]), OUT.tif (one OUT_<field>.tif stack
+    /// per scalar).
     Export {
         file: PathBuf,
+        /// Output file; its extension picks the format.
         #[arg(short, long)]
-        output: PathBuf,
+        output: Option<PathBuf>,
+        /// Fields on the voxel grid (velocity, speed, pressure, phase, solid); without -o,
+        /// FILE with the extension .vti.
+        #[arg(long)]
+        grid: bool,
     },
 }
 
@@ -184,7 +192,9 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             crate::pipeline::relperm::run(&args.resolve()?)
         }
         Command::Info { file, json } => crate::pipeline::info::run(&file, json),
-        Command::Export { file, output } => crate::pipeline::info::export(&file, &output),
+        Command::Export { file, output, grid } => {
+            crate::pipeline::info::export(&file, output.as_deref(), grid)
+        }
     }
 }
 

@@ -68,10 +68,15 @@ pub struct RelpermArgs {
     /// Pair-force cutoff in particle spacings; default 5.
     #[arg(long)]
     pub pair_cutoff: Option<f64>,
-    /// Write a .pvd time series of the phase field (series.pvd, series/*.vtu).
+    /// Write the fields (phase, velocity, pressure, number density) as a .pvd series
+    /// (series.pvd, series/*.vtu): displacements over time, steady-state one frame per
+    /// saturation.
     #[arg(long)]
     #[serde(default)]
     pub vtk: bool,
+    /// Displacements with --vtk: a frame every N samples (N >= 1); default 20.
+    #[arg(long)]
+    pub frame_every: Option<usize>,
 }
 
 impl RelpermArgs {
@@ -141,6 +146,11 @@ impl RelpermArgs {
             Some(m) => m,
             None => 2_000_000,
         };
+        let frame_every = match a.frame_every {
+            Some(0) => bail!("--frame-every must be at least 1 (a frame every N samples), got 0"),
+            Some(n) => n,
+            None => 20,
+        };
         let pair_cutoff = or_default("pair-cutoff", a.pair_cutoff, DEFAULT_PAIR_CUTOFF)?;
         if pair_cutoff < 2.0 {
             bail!("--pair-cutoff must be at least 2 spacings, got {pair_cutoff}");
@@ -167,6 +177,7 @@ impl RelpermArgs {
             max_steps,
             pair_cutoff,
             vtk: a.vtk,
+            frame_every,
         })
     }
 }

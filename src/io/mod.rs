@@ -5,6 +5,7 @@
 //! - [`scene_file`]: the HDF5 scene file of `porekit mesh` (DESIGN.md "Scene file"), and the
 //!   same layout with extra per-particle fields for state and checkpoint files.
 //! - [`vtk`]: ParaView output (`.vtu` point clouds, `.pvd` time series).
+//! - [`grid`]: fields on a voxel grid as `.vti`, `.npy` or TIFF stacks.
 //! - [`table`]: the CSV run histories (`history.csv`, `relperm.csv`).
 //! - [`plot`]: line plots as SVG and PNG.
 //!
@@ -12,6 +13,7 @@
 //! place, so an interrupted run never leaves a file that looks complete ([`atomic_write`]).
 //! Every error names the file and the offending field or value ([`IoError`]).
 
+pub mod grid;
 pub mod image;
 pub mod plot;
 pub mod scene_file;
@@ -170,6 +172,20 @@ impl FieldRef<'_> {
             ))
         }
     }
+}
+
+/// What a state file adds to the scene layout ([`scene_file::write_scene_with_fields`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StateExtras<'a> {
+    /// Root attributes (units are those of the named quantity).
+    pub attrs: &'a [(&'a str, AttrValue)],
+    /// Attributes of the group `/parameters`: the run's settings, each name ending in its
+    /// unit where it has one.
+    pub parameters: &'a [(&'a str, AttrValue)],
+    /// Per-particle datasets `/particles/<name>`, in particle storage order.
+    pub fields: &'a [(&'a str, FieldRef<'a>)],
+    /// `legend` attributes of datasets: what the codes of a u8 dataset mean in this file.
+    pub legends: &'a [(&'a str, &'a str)],
 }
 
 /// An owned per-particle field read back from a file (see [`FieldRef`] for the layouts).

@@ -13,11 +13,11 @@
 //! State files add their own datasets there and their own root attributes
 //! ([`write_scene_with_fields`]); [`read_scene`] ignores them.
 
-use super::{atomic_write, AttrValue, FieldData, FieldRef, IoError};
+use super::{atomic_write, AttrValue, FieldData, FieldRef, IoError, StateExtras};
 use crate::kernel::KernelKind;
 use crate::math::{Domain, Vector};
 use crate::particles::{ParticleSet, KIND_FLUID, KIND_SOLID};
-use crate::scene::{MeshReport, Scene, SCENE_VERSION};
+use crate::scene::{MeshReport, Scene, VoxelGrid, SCENE_VERSION};
 use hdf5::types::{FloatSize, IntSize, TypeDescriptor, VarLenUnicode};
 use std::path::Path;
 
@@ -52,28 +52,79 @@ const CORE_ATTRS: &[&str] = &[
     "fluid_removed_unconnected",
     "volume_removed_unconnected",
     "connected_porosity",
+    "grid_dims",
+    "grid_voxel_size",
+    "grid_origin",
+    "grid_image_origin",
 ];
 
 /// Datasets under `/particles` written by [`write_scene`].
 const CORE_FIELDS: &[&str] = &["position", "kind", "normal", "surface_distance", "volume"];
 
+/// `units` and `description` attributes of every per-particle dataset porekit writes; `{d}`
+/// stands for the dimension. A field without an entry here is refused by the writer.
+const DATASET_DOCS: &[(&str, &str, &str)] = &[
+    ("position", "m", "particle centre (N x dim)"),
+    ("kind", "1", "particle kind (see the legend attribute)"),
+    (
+        "normal",
+        "1",
+        "outward unit normal of the solid surface at solid particles, zero at fluid ones (N x dim)",
+    ),
+    (
+        "surface_distance",
+        "m",
+        "signed distance to the grain surface, negative inside solid",
+    ),
+    ("volume", "m^{d}", "particle volume"),
+    ("velocity", "m/s", "particle velocity (N x dim)"),
+    (
+        "number_density",
+        "m^-{d}",
+        "particle number density (mass density = particle mass x number density)",
+    ),
+    (
+        "pressure",
+        "Pa",
+        "pressure from the equation of state (steady solver: the Stokes pressure, zero mean)",
+    ),
+    ("phase", "1", "fluid phase (see the legend attribute)"),
+];
+
+/// Legend of `/particles/kind`.
+pub const KIND_LEGEND: &str = "0 fluid, 1 solid";
+
+/// `units` and `description` of the per-particle dataset `name` in a `dim`-D file.
+pub fn dataset_doc(name: &str, dim: usize) -> Option<(String, &'static str)> {
+    DATASET_DOCS
+        .iter()
+        .find(|(n, _, _)| *n == name)
+        .map(|(_, units, description)| (units.replace("{d}", &dim.to_string()), *description))
+}
+
 /// Write `scene` to `path` (atomic: `<path>.tmp`, then rename; the temporary file is removed
 /// on error).
 pub fn write_scene<const D: usize>(path: &Path, scene: &Scene<D>) -> Result<(), IoError> {
-    write_scene_with_fields(path, scene, &[], &[])
+    write_scene_with_fields(path, scene, &StateExtras::default())
 }
 
-/// Write `scene` plus extra root attributes and extra per-particle datasets
-/// `/particles/<name>` (scalar: N f64, vector: N×D f64, u8: N). Names may not clash with the
-/// scene's own attributes and datasets. Atomic like [`write_scene`].
+/// Write `scene` plus extra root attributes, a `/parameters` group and extra per-particle
+/// datasets `/particles/<name>` (scalar: N f64, vector: N×D f64, u8: N), each with its
+/// `units` and `description` ([`dataset_doc`]) and any `legend` given. Names may not clash
+/// with the scene's own attributes and datasets. Atomic like [`write_scene`].
 pub fn write_scene_with_fields<const D: usize>(
     path: &Path,
     scene: &Scene<D>,
-    attrs: &[(&str, AttrValue)],
-    fields: &[(&str, FieldRef)],
+    extras: &StateExtras,
 ) -> Result<(), IoError> {
     check_scene(scene).map_err(|m| IoError::write(path, m))?;
     let n = scene.particles.len();
+    let StateExtras {
+        attrs,
+        parameters,
+        fields,
+        legends,
+    } = *extras;
     for (name, _) in attrs {
         if name.is_empty() || CORE_ATTRS.contains(name) {
             return Err(IoError::write(
@@ -92,12 +143,75 @@ pub fn write_scene_with_fields<const D: usize>(
         field
             .check_len(n, D)
             .map_err(|m| IoError::write(path, format!("field `{name}`: {m}")))?;
+        if dataset_doc(name, D).is_none() {
+            return Err(IoError::write(
+                path,
+                format!(
+                    "field `{name}` has no units and description (io::scene_file::DATASET_DOCS)"
+                ),
+            ));
+        }
+    }
+    for (name, _) in legends {
+        if !(CORE_FIELDS.contains(name) || fields.iter().any(|(f, _)| f == name)) {
+            return Err(IoError::write(
+                path,
+                format!("legend for `{name}`, which is not a dataset of the file"),
+            ));
+        }
     }
     atomic_write(path, |tmp| {
         let file = hdf5::File::create(tmp).map_err(|e| IoError::write(path, e))?;
         write_contents(&file, scene, attrs, fields).map_err(|e| IoError::write(path, e))?;
+        describe_datasets(&file, D, legends).map_err(|e| IoError::write(path, e))?;
+        if !parameters.is_empty() {
+            let group = file
+                .create_group("parameters")
+                .map_err(|e| IoError::write(path, format!("group `parameters`: {e}")))?;
+            put_attrs(&group, parameters).map_err(|e| IoError::write(path, e))?;
+        }
         file.close().map_err(|e| IoError::write(path, e))
     })
+}
+
+/// `units`, `description` and `legend` attributes on every dataset under `/particles`.
+fn describe_datasets(
+    file: &hdf5::File,
+    dim: usize,
+    legends: &[(&str, &str)],
+) -> Result<(), String> {
+    let group = file
+        .group("particles")
+        .map_err(|e| format!("group `particles`: {e}"))?;
+    for name in group.member_names().map_err(|e| e.to_string())? {
+        let ds = group
+            .dataset(&name)
+            .map_err(|e| format!("dataset `particles/{name}`: {e}"))?;
+        let (units, description) = dataset_doc(&name, dim)
+            .ok_or_else(|| format!("dataset `particles/{name}` has no units and description"))?;
+        put_str(&ds, "units", &units)?;
+        put_str(&ds, "description", description)?;
+        let legend = match legends.iter().find(|(n, _)| *n == name) {
+            Some((_, legend)) => Some(*legend),
+            None => (name == "kind").then_some(KIND_LEGEND),
+        };
+        if let Some(legend) = legend {
+            put_str(&ds, "legend", legend)?;
+        }
+    }
+    Ok(())
+}
+
+/// Attributes of any value type on `loc`.
+fn put_attrs(loc: &hdf5::Location, attrs: &[(&str, AttrValue)]) -> Result<(), String> {
+    for (name, value) in attrs {
+        match value {
+            AttrValue::F64(v) => put_scalar(loc, name, *v)?,
+            AttrValue::U64(v) => put_scalar(loc, name, *v)?,
+            AttrValue::Str(s) => put_str(loc, name, s)?,
+        }
+    }
+    Ok(())
 }
 
 /// Consistency of the particle arrays, as a message.
@@ -183,13 +297,13 @@ fn write_contents<const D: usize>(
     let p = &scene.particles;
     put_scalar(file, "particles_fluid", p.n_fluid as u64)?;
     put_scalar(file, "particles_solid", p.n_solid() as u64)?;
-    for (name, value) in attrs {
-        match value {
-            AttrValue::F64(v) => put_scalar(file, name, *v)?,
-            AttrValue::U64(v) => put_scalar(file, name, *v)?,
-            AttrValue::Str(s) => put_str(file, name, s)?,
-        }
-    }
+    let grid = scene.voxel_grid();
+    let dims: Vec<u64> = grid.dims.iter().map(|&n| n as u64).collect();
+    put_slice(file, "grid_dims", &dims)?;
+    put_scalar(file, "grid_voxel_size", grid.voxel_size)?;
+    put_slice(file, "grid_origin", grid.origin.as_slice())?;
+    put_slice(file, "grid_image_origin", grid.image_origin.as_slice())?;
+    put_attrs(file, attrs)?;
 
     let group = file
         .create_group("particles")
@@ -215,7 +329,7 @@ fn to_u32(name: &str, v: usize) -> Result<u32, String> {
     u32::try_from(v).map_err(|_| format!("attribute `{name}` = {v} does not fit in u32"))
 }
 
-fn put_scalar<T: hdf5::H5Type>(loc: &hdf5::Group, name: &str, value: T) -> Result<(), String> {
+fn put_scalar<T: hdf5::H5Type>(loc: &hdf5::Location, name: &str, value: T) -> Result<(), String> {
     loc.new_attr::<T>()
         .shape(())
         .create(name)
@@ -223,7 +337,11 @@ fn put_scalar<T: hdf5::H5Type>(loc: &hdf5::Group, name: &str, value: T) -> Resul
         .map_err(|err| format!("attribute `{name}`: {err}"))
 }
 
-fn put_slice<T: hdf5::H5Type>(loc: &hdf5::Group, name: &str, values: &[T]) -> Result<(), String> {
+fn put_slice<T: hdf5::H5Type>(
+    loc: &hdf5::Location,
+    name: &str,
+    values: &[T],
+) -> Result<(), String> {
     loc.new_attr::<T>()
         .shape(values.len())
         .create(name)
@@ -231,7 +349,7 @@ fn put_slice<T: hdf5::H5Type>(loc: &hdf5::Group, name: &str, values: &[T]) -> Re
         .map_err(|err| format!("attribute `{name}`: {err}"))
 }
 
-fn put_str(loc: &hdf5::Group, name: &str, value: &str) -> Result<(), String> {
+fn put_str(loc: &hdf5::Location, name: &str, value: &str) -> Result<(), String> {
     let v: VarLenUnicode = value
         .parse()
         .map_err(|err| format!("attribute `{name}`: cannot store string ({err})"))?;
@@ -512,6 +630,18 @@ pub fn read_scene<const D: usize>(path: &Path) -> Result<Scene<D>, IoError> {
     let surface_distance = r.dataset("surface_distance", &[n])?;
     let volumes = r.dataset("volume", &[n])?;
 
+    // Files written before the grid was stored have none: the scene box is used instead.
+    let grid = if r.file.attr("grid_dims").is_ok() {
+        let dims = r.vec::<u64>("grid_dims", D)?;
+        Some(VoxelGrid {
+            dims: std::array::from_fn(|a| dims[a] as usize),
+            voxel_size: r.scalar("grid_voxel_size")?,
+            origin: Vector::<D>::from_column_slice(&r.vec::<f64>("grid_origin", D)?),
+            image_origin: Vector::<D>::from_column_slice(&r.vec::<f64>("grid_image_origin", D)?),
+        })
+    } else {
+        None
+    };
     let scene = Scene {
         particles: ParticleSet {
             positions,
@@ -534,6 +664,7 @@ pub fn read_scene<const D: usize>(path: &Path) -> Result<Scene<D>, IoError> {
         buffer_layers: r.scalar::<u32>("buffer_layers")? as usize,
         source: r.string("source")?,
         report,
+        grid,
     };
     scene.check().map_err(bad)?;
     Ok(scene)
@@ -677,6 +808,12 @@ mod tests {
                 volume_removed_unconnected: 3e-9,
                 connected_porosity: 0.33,
             },
+            grid: (D == 3).then(|| VoxelGrid {
+                dims: std::array::from_fn(|a| 4 + a),
+                voxel_size: 0.5,
+                origin: Vector::<D>::from_fn(|a, _| if a == 0 { 0.3 } else { 0.0 }),
+                image_origin: Vector::<D>::repeat(1.5),
+            }),
         }
     }
 
@@ -692,6 +829,7 @@ mod tests {
         assert_eq!(a.buffer_layers, b.buffer_layers);
         assert_eq!(a.source, b.source);
         assert_eq!(a.report, b.report);
+        assert_eq!(a.voxel_grid(), b.voxel_grid());
     }
 
     fn round_trip<const D: usize>() {
@@ -813,18 +951,45 @@ mod tests {
         write_scene_with_fields(
             &path,
             &s,
-            &[
-                ("step", AttrValue::U64(100)),
-                ("time", AttrValue::F64(0.25)),
-                ("note", AttrValue::Str("run".into())),
-            ],
-            &[
-                ("pressure", FieldRef::Scalar(&pressure)),
-                ("velocity", FieldRef::Vector(&velocity)),
-                ("phase", FieldRef::U8(&phase)),
-            ],
+            &StateExtras {
+                attrs: &[
+                    ("step", AttrValue::U64(100)),
+                    ("time", AttrValue::F64(0.25)),
+                    ("note", AttrValue::Str("run".into())),
+                ],
+                parameters: &[("viscosity_pa_s", AttrValue::F64(1e-3))],
+                fields: &[
+                    ("pressure", FieldRef::Scalar(&pressure)),
+                    ("velocity", FieldRef::Vector(&velocity)),
+                    ("phase", FieldRef::U8(&phase)),
+                ],
+                legends: &[("phase", "0 water, 1 oil")],
+            },
         )
         .unwrap();
+        {
+            let f = hdf5::File::open(&path).unwrap();
+            let text = |ds: &str, a: &str| {
+                read_string_attr(&f.dataset(ds).unwrap().attr(a).unwrap()).unwrap()
+            };
+            assert_eq!(text("particles/velocity", "units"), "m/s");
+            assert_eq!(text("particles/volume", "units"), "m^3");
+            assert_eq!(text("particles/number_density", "units"), "m^-3");
+            assert_eq!(text("particles/phase", "legend"), "0 water, 1 oil");
+            assert_eq!(text("particles/kind", "legend"), KIND_LEGEND);
+            for name in f.group("particles").unwrap().member_names().unwrap() {
+                let d = text(&format!("particles/{name}"), "description");
+                assert!(!d.is_empty(), "{name}");
+            }
+            let mu: f64 = f
+                .group("parameters")
+                .unwrap()
+                .attr("viscosity_pa_s")
+                .unwrap()
+                .read_scalar()
+                .unwrap();
+            assert_eq!(mu, 1e-3);
+        }
         assert_same(&s, &read_scene::<3>(&path).unwrap());
         assert_eq!(read_particle_field(&path, "pressure").unwrap(), pressure);
         assert_eq!(read_particle_field(&path, "velocity").unwrap(), velocity);
@@ -849,14 +1014,33 @@ mod tests {
 
         // Wrong lengths and reserved names are refused and leave nothing behind.
         let bad = dir.path().join("bad.h5");
-        let err =
-            write_scene_with_fields(&bad, &s, &[], &[("velocity", FieldRef::Vector(&pressure))]);
-        let msg = err.unwrap_err().to_string();
+        let with_fields = |fields: &[(&str, FieldRef)]| {
+            write_scene_with_fields(
+                &bad,
+                &s,
+                &StateExtras {
+                    fields,
+                    ..Default::default()
+                },
+            )
+            .unwrap_err()
+            .to_string()
+        };
+        let msg = with_fields(&[("velocity", FieldRef::Vector(&pressure))]);
         assert!(msg.contains("bad.h5") && msg.contains("velocity"), "{msg}");
-        let err = write_scene_with_fields(&bad, &s, &[("dim", AttrValue::U64(1))], &[]);
+        let msg = with_fields(&[("kind", FieldRef::U8(&phase))]);
+        assert!(msg.contains("kind"), "{msg}");
+        let msg = with_fields(&[("mystery", FieldRef::Scalar(&pressure))]);
+        assert!(msg.contains("mystery") && msg.contains("units"), "{msg}");
+        let err = write_scene_with_fields(
+            &bad,
+            &s,
+            &StateExtras {
+                attrs: &[("dim", AttrValue::U64(1))],
+                ..Default::default()
+            },
+        );
         assert!(err.unwrap_err().to_string().contains("dim"));
-        let err = write_scene_with_fields(&bad, &s, &[], &[("kind", FieldRef::U8(&phase))]);
-        assert!(err.unwrap_err().to_string().contains("kind"));
         assert!(!bad.exists() && !dir.path().join("bad.h5.tmp").exists());
     }
 }

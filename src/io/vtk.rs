@@ -287,6 +287,7 @@ mod tests {
             buffer_layers: 0,
             source: String::new(),
             report: Default::default(),
+            grid: None,
         };
         let path = dir.path().join("scene.vtu");
         write_scene_vtu(&path, &scene).unwrap();

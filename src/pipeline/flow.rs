@@ -385,7 +385,14 @@ fn run_axis<const D: usize>(
         Ok(o) => o,
         Err(e) => {
             let failed_at = solver.steps;
-            write_state(&state_path, scene, &last_good, &params, axis)?;
+            write_state(
+                &state_path,
+                scene,
+                &last_good,
+                &params,
+                axis,
+                &lagrangian_parameters(&ctl),
+            )?;
             write_flow_history(&s.output.join(format!("history{suffix}.csv")), &history)?;
             return Err(NumericsFailure(format!("the flow went unstable at step {failed_at}: {e}; the last good state (step {}) is in {}", last_good.step, state_path.display())).into());
         }
@@ -422,7 +429,14 @@ fn run_axis<const D: usize>(
         &outcome.samples,
     )?;
     let snap = Snapshot::of(&solver);
-    write_state(&state_path, scene, &snap, &params, axis)?;
+    write_state(
+        &state_path,
+        scene,
+        &snap,
+        &params,
+        axis,
+        &lagrangian_parameters(&ctl),
+    )?;
     core.require_physical("Lagrangian").map_err(|e| {
         NumericsFailure(format!(
             "{e} (Mach number {:.2}: lower --acceleration); the last state is in {}",
@@ -532,6 +546,7 @@ fn run_axis_steady<const D: usize>(
         &snap,
         &params,
         axis,
+        &steady_parameters(&s.steady, method),
     )?;
     if s.vtk {
         write_flow_vtu(&s.output.join(format!("flow{suffix}.vtu")), scene, &snap)?;
@@ -543,10 +558,7 @@ fn run_axis_steady<const D: usize>(
         "setup_seconds": setup_seconds,
         "particle_iterations_per_second": n_fluid as Real * out.iterations as Real / wall,
         "unknowns": system.unknowns(),
-        "krylov": match method {
-            Method::Gmres { restart } => format!("gmres({restart})"),
-            Method::Bicgstab => "bicgstab".to_string(),
-        },
+        "krylov": krylov_name(method),
         "pressure_stabilisation": s.steady.stabilisation,
         "pressure_gauge_share": sol.gauge_share,
         "density_kg_m3": rho,
@@ -654,29 +666,64 @@ impl ResidualBar {
     }
 }
 
-/// State file of a flow run: the snapshot plus the run parameters.
+/// Phase legend of a single-phase state file.
+const FLOW_PHASE_LEGEND: &str = "0 fluid, 2 solid";
+
+/// State file of a flow run: the snapshot plus the run parameters (`solver_parameters`: the
+/// solver's own, after the shared [`state::flow_parameters`]).
 fn write_state<const D: usize>(
     path: &Path,
     scene: &Scene<D>,
     snap: &Snapshot<D>,
     params: &FlowParams<D>,
     axis: usize,
+    solver_parameters: &[(&'static str, AttrValue)],
 ) -> anyhow::Result<()> {
-    let attrs = [
-        ("axis", AttrValue::U64(axis as u64)),
-        ("density_kg_m3", AttrValue::F64(params.density)),
-        ("viscosity_pa_s", AttrValue::F64(params.viscosity)),
+    let mut parameters = state::flow_parameters(params, axis);
+    parameters.extend_from_slice(solver_parameters);
+    let record = state::RunRecord {
+        run: "flow",
+        phase_legend: FLOW_PHASE_LEGEND,
+        parameters: &parameters,
+    };
+    state::write_state(path, scene, snap, &record)
+}
+
+/// The `/parameters` of a Lagrangian run beyond the shared ones.
+fn lagrangian_parameters(
+    ctl: &crate::solvers::plan::SteadyControl,
+) -> Vec<(&'static str, AttrValue)> {
+    vec![
         (
-            "body_acceleration_m_s2",
-            AttrValue::F64(params.body_acceleration[axis]),
+            "solver",
+            AttrValue::Str(FlowSolverKind::Lagrangian.name().into()),
         ),
-        ("sound_speed_m_s", AttrValue::F64(params.sound_speed)),
+        ("tolerance", AttrValue::F64(ctl.tolerance)),
+        ("window_s", AttrValue::F64(ctl.window.length)),
+        ("max_steps", AttrValue::U64(ctl.max_steps as u64)),
+    ]
+}
+
+/// The `/parameters` of a steady solve beyond the shared ones.
+fn steady_parameters(spec: &SteadySpec, method: Method) -> Vec<(&'static str, AttrValue)> {
+    vec![
         (
-            "background_pressure_pa",
-            AttrValue::F64(params.background_pressure),
+            "solver",
+            AttrValue::Str(FlowSolverKind::Steady.name().into()),
         ),
-    ];
-    state::write_state(path, scene, snap, &attrs)
+        ("tolerance", AttrValue::F64(spec.tolerance)),
+        ("max_iterations", AttrValue::U64(spec.max_iterations as u64)),
+        ("krylov", AttrValue::Str(krylov_name(method))),
+        ("pressure_stabilisation", AttrValue::F64(spec.stabilisation)),
+    ]
+}
+
+/// `gmres(RESTART)` or `bicgstab`.
+fn krylov_name(method: Method) -> String {
+    match method {
+        Method::Gmres { restart } => format!("gmres({restart})"),
+        Method::Bicgstab => "bicgstab".to_string(),
+    }
 }
 
 fn write_flow_vtu<const D: usize>(

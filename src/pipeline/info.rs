@@ -1,10 +1,16 @@
-//! `porekit info` and `porekit export`.
+//! `porekit info` and `porekit export` (particles as `.vtu`; fields on the voxel grid as
+//! `.vti`, `.npy` or `.tif`).
 
-use crate::io::scene_file::{read_scene, read_scene_dim};
-use crate::math::axis_name;
+use crate::analysis::voxel::{voxelize, ParticleFields};
+use crate::io::grid::{write_npy, write_tiff, write_vti};
+use crate::io::scene_file::{read_extra_fields, read_scene, read_scene_dim};
+use crate::io::vtk::write_vtu;
+use crate::io::{FieldData, FieldRef};
+use crate::math::{axis_name, Real, Vector};
+use crate::pipeline::state::{flatten, SOLID_PHASE};
 use crate::scene::Scene;
-use anyhow::Context;
-use std::path::Path;
+use anyhow::{bail, Context};
+use std::path::{Path, PathBuf};
 
 /// Summary of a scene as JSON (also what `info --json` prints).
 pub fn summary<const D: usize>(scene: &Scene<D>) -> serde_json::Value {
@@ -75,20 +81,233 @@ pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-pub fn export(file: &Path, output: &Path) -> anyhow::Result<()> {
-    crate::io::refuse_overwriting_input(file, [output.to_path_buf()])?;
-    crate::io::require_output_directory(output)?;
-    crate::with_dim!(read_scene_dim(file)?, export_dim(file, output))?;
-    crate::info!("wrote {}", output.display());
-    Ok(())
+/// What `porekit export` writes, chosen by the output's extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ExportFormat {
+    /// `.vtu`: every particle with every field of the file.
+    Particles,
+    /// `.vti`, `.npy`, `.tif`: fields on the scene's voxel grid ([`crate::analysis::voxel`]).
+    Grid(GridFormat),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum GridFormat {
+    Vti,
+    Npy,
+    Tiff,
+}
+
+/// The format for `output` (`grid`: `--grid` was given).
+fn export_format(output: &Path, grid: bool) -> anyhow::Result<ExportFormat> {
+    let ext = output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    Ok(match ext.as_deref() {
+        Some("vtu") if grid => bail!(
+            "-o {}: --grid writes the voxel grid as .vti, .npy or .tif, not .vtu",
+            output.display()
+        ),
+        Some("vtu") => ExportFormat::Particles,
+        Some("vti") => ExportFormat::Grid(GridFormat::Vti),
+        Some("npy") => ExportFormat::Grid(GridFormat::Npy),
+        Some("tif" | "tiff") => ExportFormat::Grid(GridFormat::Tiff),
+        _ => bail!(
+            "-o {}: the output must end in .vtu (particles), .vti, .npy or .tif (voxel grid)",
+            output.display()
+        ),
+    })
+}
+
+/// `porekit export FILE -o OUT`: the particles as `.vtu`, or the fields on the voxel grid;
+/// `--grid` without `-o` writes `FILE` with the extension `.vti`.
+pub fn export(file: &Path, output: Option<&Path>, grid: bool) -> anyhow::Result<()> {
+    let output = match output {
+        Some(o) => o.to_path_buf(),
+        None if grid => file.with_extension("vti"),
+        None => bail!("no output: give -o OUT.vtu|OUT.vti|OUT.npy|OUT.tif, or --grid"),
+    };
+    let format = export_format(&output, grid)?;
+    crate::io::require_output_directory(&output)?;
+    crate::with_dim!(read_scene_dim(file)?, export_dim(file, &output, format))
 }
 
 fn summary_of_file<const D: usize>(file: &Path) -> anyhow::Result<serde_json::Value> {
     Ok(summary(&read_scene::<D>(file)?))
 }
 
-fn export_dim<const D: usize>(file: &Path, output: &Path) -> anyhow::Result<()> {
+fn export_dim<const D: usize>(
+    file: &Path,
+    output: &Path,
+    format: ExportFormat,
+) -> anyhow::Result<()> {
     let scene = read_scene::<D>(file)?;
-    crate::io::vtk::write_scene_vtu(output, &scene)
-        .with_context(|| format!("exporting {}", file.display()))
+    let extras = read_extra_fields(file)?;
+    match format {
+        ExportFormat::Particles => {
+            crate::io::refuse_overwriting_input(file, [output.to_path_buf()])?;
+            export_particles(output, &scene, &extras)
+                .with_context(|| format!("exporting {}", file.display()))?;
+            crate::info!("wrote {}", output.display());
+        }
+        ExportFormat::Grid(grid_format) => {
+            let fields = grid_fields(&scene, &extras)
+                .with_context(|| format!("{}: mapping onto the voxel grid", file.display()))?;
+            let grid = scene.voxel_grid();
+            let files = grid_files(output, grid_format, &fields, D);
+            let written: Vec<PathBuf> = if grid_format == GridFormat::Vti {
+                vec![output.to_path_buf()]
+            } else {
+                files.iter().map(|(p, _, _)| p.clone()).collect()
+            };
+            crate::io::refuse_overwriting_input(file, written.iter().cloned())?;
+            let dims = grid.dims.as_slice();
+            let refs: Vec<(&str, FieldRef)> = fields
+                .iter()
+                .map(|(n, f)| (n.as_str(), f.as_field_ref()))
+                .collect();
+            match grid_format {
+                GridFormat::Vti => write_vti(
+                    output,
+                    dims,
+                    grid.voxel_size,
+                    grid.image_origin.as_slice(),
+                    &refs,
+                )?,
+                GridFormat::Npy => {
+                    for (path, name, field) in &files {
+                        write_npy(path, dims, name, field.as_field_ref())?;
+                    }
+                }
+                GridFormat::Tiff => {
+                    for (path, name, field) in &files {
+                        write_tiff(path, dims, name, field.as_field_ref())?;
+                    }
+                }
+            }
+            for path in &written {
+                crate::info!("wrote {}", path.display());
+            }
+            crate::info!(
+                "grid {:?} voxels of {:e} m, lower corner {:?} m in the image's coordinates",
+                grid.dims,
+                grid.voxel_size,
+                grid.image_origin.as_slice()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Every particle with the scene's fields and every field the file adds (a state file's
+/// velocity, pressure, number density, phase, ...).
+fn export_particles<const D: usize>(
+    output: &Path,
+    scene: &Scene<D>,
+    extras: &[(String, FieldData)],
+) -> anyhow::Result<()> {
+    let p = &scene.particles;
+    let kinds = p.kinds();
+    let normals = flatten(&p.normals);
+    let mut fields = vec![
+        ("kind", FieldRef::U8(&kinds)),
+        ("normal", FieldRef::Vector(&normals)),
+        ("surface_distance", FieldRef::Scalar(&p.surface_distance)),
+        ("volume", FieldRef::Scalar(&p.volumes)),
+    ];
+    fields.extend(extras.iter().map(|(n, f)| (n.as_str(), f.as_field_ref())));
+    write_vtu(output, D, &flatten(&p.positions), &fields)?;
+    Ok(())
+}
+
+/// The grid fields of a scene or state file, in the order they are written: `solid`, then
+/// `velocity`, `speed`, `pressure`, `phase`, `phase0_fraction` where the file has the
+/// particle fields they come from.
+fn grid_fields<const D: usize>(
+    scene: &Scene<D>,
+    extras: &[(String, FieldData)],
+) -> anyhow::Result<Vec<(String, FieldData)>> {
+    let find = |name: &str| extras.iter().find(|(n, _)| n == name).map(|(_, f)| f);
+    let velocity: Option<Vec<Vector<D>>> = match find("velocity") {
+        Some(FieldData::Vector(v)) => Some(
+            v.chunks_exact(D)
+                .map(Vector::<D>::from_column_slice)
+                .collect(),
+        ),
+        Some(_) => bail!("dataset `/particles/velocity` is not a vector field"),
+        None => None,
+    };
+    let pressure = match find("pressure") {
+        Some(FieldData::Scalar(v)) => Some(v.as_slice()),
+        Some(_) => bail!("dataset `/particles/pressure` is not a scalar field"),
+        None => None,
+    };
+    let phase = match find("phase") {
+        Some(FieldData::U8(v)) => Some(v.as_slice()),
+        Some(_) => bail!("dataset `/particles/phase` is not a u8 field"),
+        None => None,
+    };
+    let grid = scene.voxel_grid();
+    let particles = ParticleFields {
+        positions: &scene.particles.positions,
+        n_fluid: scene.particles.n_fluid,
+        velocity: velocity.as_deref(),
+        pressure,
+        phase,
+    };
+    let reach = GRID_REACH * grid.voxel_size.max(scene.spacing);
+    let g = voxelize(&grid, &scene.domain, &particles, reach, SOLID_PHASE)?;
+    let mut out = vec![("solid".to_string(), FieldData::U8(g.solid))];
+    let named = [
+        ("velocity", g.velocity.map(FieldData::Vector)),
+        ("speed", g.speed.map(FieldData::Scalar)),
+        ("pressure", g.pressure.map(FieldData::Scalar)),
+        ("phase", g.phase.map(FieldData::U8)),
+        ("phase0_fraction", g.phase0_fraction.map(FieldData::Scalar)),
+    ];
+    out.extend(
+        named
+            .into_iter()
+            .filter_map(|(n, f)| f.map(|f| (n.to_string(), f))),
+    );
+    Ok(out)
+}
+
+/// Search radius for the particle nearest a voxel centre, in voxel sizes (or spacings, if
+/// larger): beyond it a voxel is deep solid.
+const GRID_REACH: Real = 1.5;
+
+/// The files of a `.npy` or `.tif` grid export, with the field each holds: one `.npy` per
+/// field, `<stem>_<field>.npy`; one `.tif` per scalar field or vector component,
+/// `<stem>_<field>[_<axis>].tif`. None for `.vti` (one file holds every field).
+fn grid_files(
+    output: &Path,
+    format: GridFormat,
+    fields: &[(String, FieldData)],
+    dim: usize,
+) -> Vec<(PathBuf, String, FieldData)> {
+    let stem = output
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = output
+        .extension()
+        .map(|e| e.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let named = |name: &str| output.with_file_name(format!("{stem}_{name}.{ext}"));
+    let mut files = Vec::new();
+    for (name, field) in fields {
+        match (format, field) {
+            (GridFormat::Vti, _) => {}
+            (GridFormat::Tiff, FieldData::Vector(v)) => {
+                for a in 0..dim {
+                    let component: Vec<Real> = v.iter().skip(a).step_by(dim).copied().collect();
+                    let label = format!("{name}_{}", axis_name(a));
+                    files.push((named(&label), label, FieldData::Scalar(component)));
+                }
+            }
+            _ => files.push((named(name), name.clone(), field.clone())),
+        }
+    }
+    files
 }

@@ -5,6 +5,7 @@ use crate::io::image::{read_image, ImageSource, RawDtype, RawImage};
 use crate::kernel::{Kernel, KernelKind};
 use crate::math::{axis_name, Axis, Domain, Real, Vector};
 use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
+use crate::scene::VoxelGrid;
 use crate::seeding::{build_scene, MeshParams, RelaxParams};
 use crate::{info, io};
 use anyhow::{bail, Context};
@@ -238,6 +239,7 @@ fn mesh_image<const D: usize>(
     let Input::Image {
         voxel_size,
         particles_per_voxel,
+        crop,
         ..
     } = &s.input
     else {
@@ -262,10 +264,18 @@ fn mesh_image<const D: usize>(
     values.iter_mut().for_each(|v| *v *= voxel_size);
     let mut origin = Vector::<D>::zeros();
     origin[lay.flow_axis] = lay.buffer as Real * spacing;
+    let image_grid = VoxelGrid::<D> {
+        dims: std::array::from_fn(|a| seg.dims[a]),
+        voxel_size: *voxel_size,
+        origin,
+        image_origin: Vector::<D>::from_fn(|a, _| {
+            crop.as_ref().map_or(0.0, |c| c[a].0 as Real * voxel_size)
+        }),
+    };
     let grid = GridLevelSet::<D> {
         origin,
         cell: *voxel_size,
-        dims: std::array::from_fn(|a| seg.dims[a]),
+        dims: image_grid.dims,
         periodic,
         values,
     };
@@ -280,7 +290,7 @@ fn mesh_image<const D: usize>(
         &lay,
         &grid,
         porosity,
-        Some(*voxel_size),
+        Some(image_grid),
         [("read", read_s), ("distance transform", edt_s)],
         start,
     )
@@ -357,7 +367,7 @@ fn finish<const D: usize>(
     lay: &Layout<D>,
     sample: &dyn LevelSet<D>,
     porosity: Real,
-    voxel_size: Option<Real>,
+    image_grid: Option<VoxelGrid<D>>,
     first_timings: [(&str, f64); 2],
     start: Instant,
 ) -> anyhow::Result<()> {
@@ -384,15 +394,16 @@ fn finish<const D: usize>(
     let input = match &s.input {
         Input::Image { path, .. } | Input::Packing(path) => path.display().to_string(),
     };
-    let (scene, timings) = build_scene(
+    let (mut scene, timings) = build_scene(
         &geometry,
         &params,
         porosity,
-        voxel_size,
+        image_grid.map(|g| g.voxel_size),
         lay.buffer,
         s.source.clone(),
     )
     .with_context(|| format!("meshing {input}"))?;
+    scene.grid = image_grid;
     let t = Instant::now();
     io::scene_file::write_scene(&s.output, &scene)?;
     if let Some(vtk) = &s.vtk {

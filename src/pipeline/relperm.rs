@@ -18,6 +18,7 @@ use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
 use crate::seeding::drop_solid_beyond;
 use crate::solvers::integrator::{FlowSolver, StepTimings, TwoPhaseSolver};
+use crate::solvers::params::Interface;
 use crate::solvers::plan::{
     displacement_window, plan_run, plan_two_phase, steady_state_window, RunSpec, TwoPhaseSpec,
 };
@@ -72,6 +73,8 @@ pub struct RelpermSettings {
     pub max_steps: usize,
     pub pair_cutoff: Real,
     pub vtk: bool,
+    /// Displacements with --vtk: every this many samples a frame (at least 1).
+    pub frame_every: usize,
 }
 
 pub fn run(s: &RelpermSettings) -> anyhow::Result<()> {
@@ -318,6 +321,16 @@ fn single_phase_permeability<const D: usize>(
     ))
 }
 
+/// What the phase codes of a run mean (the `legend` of `phase` in its files); the roles are
+/// those of [`roles`].
+pub fn phase_legend(process: Process) -> &'static str {
+    match process {
+        Process::Drainage => "0 invading non-wetting fluid, 1 resident wetting fluid, 2 solid",
+        Process::Imbibition => "0 invading wetting fluid, 1 resident non-wetting fluid, 2 solid",
+        Process::SteadyState => "0 wetting fluid, 1 non-wetting fluid, 2 solid",
+    }
+}
+
 /// Roles of the two solver phases for a process: (wetting phase index, fluids[0], fluids[1]).
 fn roles(s: &RelpermSettings) -> (u8, [Fluid; 2]) {
     match s.process {
@@ -341,9 +354,6 @@ fn spec_of(s: &RelpermSettings, fluids: [Fluid; 2]) -> TwoPhaseSpec {
         max_steps: s.max_steps,
     }
 }
-
-/// Every 20th sample becomes a VTK frame (with --vtk).
-const FRAME_EVERY: usize = 20;
 
 fn displacement<const D: usize>(
     s: &RelpermSettings,
@@ -383,7 +393,7 @@ fn displacement<const D: usize>(
     };
     let outcome = run_displacement(&mut solver, &ctl, |sv, smp| {
         last_good = Snapshot::of(sv);
-        if history.len().is_multiple_of(FRAME_EVERY) {
+        if history.len().is_multiple_of(s.frame_every) {
             add_frame(&mut frames, sv);
         }
         history.push(smp.clone());
@@ -399,7 +409,7 @@ fn displacement<const D: usize>(
         Ok(o) => o,
         Err(e) => {
             let state = s.output.join("state.h5");
-            write_state(&state, scene, &last_good, &solver)?;
+            write_state(&state, scene, &last_good, s, &solver, &ctl)?;
             write_relperm_csv(
                 &s.output.join("relperm.csv"),
                 &csv_rows(&history, wet, None),
@@ -432,7 +442,9 @@ fn displacement<const D: usize>(
         &s.output.join("state.h5"),
         scene,
         &Snapshot::of(&solver),
+        s,
         &solver,
+        &ctl,
     )?;
     plots(s, samples, wet, Some(initial_resident))?;
     let total_pore_velocity = (last.flux[0] + last.flux[1]) / porosity;
@@ -510,6 +522,8 @@ fn steady_state<const D: usize>(
     let window = steady_state_window(scene, &fluids);
     let state_path = s.output.join("state.h5");
     let mut last_solver = None;
+    // With --vtk, one frame per saturation point, its "time" the target saturation.
+    let mut frames = s.vtk.then(|| VtuSeries::new(&s.output));
     let ctl = TwoPhaseControl {
         section: *section,
         fluids,
@@ -530,7 +544,7 @@ fn steady_state<const D: usize>(
         let out = match run_steady_state(&mut solver, &ctl, |sv, _| last_good = Snapshot::of(sv)) {
             Ok(out) => out,
             Err(e) => {
-                write_state(&state_path, scene, &last_good, &solver)?;
+                write_state(&state_path, scene, &last_good, s, &solver, &ctl)?;
                 return Err(NumericsFailure(format!(
                     "the two-phase flow at S_w = {sw} went unstable: {e}; the last good state (step {}) is in {}",
                     last_good.step,
@@ -540,6 +554,9 @@ fn steady_state<const D: usize>(
             }
         };
         all_converged &= out.converged;
+        if let Some(frames) = &mut frames {
+            add_frame_at(frames, sw, &solver);
+        }
         let sat = out
             .samples
             .last()
@@ -577,7 +594,11 @@ fn steady_state<const D: usize>(
     }
     // The state of the last saturation.
     if let Some(solver) = &last_solver {
-        write_state(&state_path, scene, &Snapshot::of(solver), solver)?;
+        write_state(&state_path, scene, &Snapshot::of(solver), s, solver, &ctl)?;
+    }
+    if let Some(frames) = frames {
+        let (path, count) = frames.finish()?;
+        info!("wrote {} ({count} saturation points)", path.display());
     }
     let mut by_saturation: Vec<(Real, [Real; 2])> =
         samples.iter().map(|x| (x.saturation_0, x.kr)).collect();
@@ -700,19 +721,67 @@ fn plots(
     Ok(())
 }
 
+/// State file of a two-phase run: the snapshot, what its phase codes mean and every
+/// parameter of the run.
 fn write_state<const D: usize>(
     path: &Path,
     scene: &Scene<D>,
     snap: &Snapshot<D>,
-    s: &TwoPhaseSolver<D>,
+    s: &RelpermSettings,
+    sv: &TwoPhaseSolver<D>,
+    ctl: &TwoPhaseControl,
 ) -> anyhow::Result<()> {
-    let attrs = [("sound_speed_m_s", AttrValue::F64(s.params.sound_speed))];
-    state::write_state(path, scene, snap, &attrs)
+    let mut parameters = state::flow_parameters(&sv.params, ctl.section.axis);
+    // Destructured without `..` so that a new interface parameter fails to compile here.
+    let Interface {
+        density,
+        viscosity,
+        sigma,
+        contact_angle_deg,
+        pair_cutoff,
+    } = sv.model.interface;
+    let phase1_density = if D == 3 {
+        "phase1_density_kg_per_m3"
+    } else {
+        "phase1_density_kg_per_m2"
+    };
+    parameters.extend([
+        ("process", AttrValue::Str(s.process.name().into())),
+        (phase1_density, AttrValue::F64(density)),
+        ("phase1_viscosity_pa_s", AttrValue::F64(viscosity)),
+        ("interfacial_tension_n_per_m", AttrValue::F64(sigma)),
+        (
+            "contact_angle_phase0_deg",
+            AttrValue::F64(contact_angle_deg),
+        ),
+        ("pair_cutoff_spacings", AttrValue::F64(pair_cutoff)),
+        ("permeability_m2", AttrValue::F64(ctl.k)),
+        ("tolerance", AttrValue::F64(ctl.tolerance)),
+        ("window_s", AttrValue::F64(ctl.window.length)),
+        ("max_steps", AttrValue::U64(ctl.max_steps as u64)),
+    ]);
+    if s.process == Process::SteadyState {
+        let list: Vec<String> = s.saturations.iter().map(|x| x.to_string()).collect();
+        parameters.push(("saturations", AttrValue::Str(list.join(","))));
+    }
+    let record = state::RunRecord {
+        run: s.process.name(),
+        phase_legend: phase_legend(s.process),
+        parameters: &parameters,
+    };
+    state::write_state(path, scene, snap, &record)
 }
 
-/// Add the solver's phase field to the series (with --vtk).
+/// Add the solver's fields to the series at its time (with --vtk).
 fn add_frame<const D: usize>(series: &mut Option<VtuSeries>, s: &TwoPhaseSolver<D>) {
-    let Some(series) = series else { return };
+    if let Some(series) = series {
+        add_frame_at(series, s.time, s);
+    }
+}
+
+/// Add the fields of `s` to `series` as the frame at `time` (s; the target saturation for
+/// steady state).
+fn add_frame_at<const D: usize>(series: &mut VtuSeries, time: Real, s: &TwoPhaseSolver<D>) {
     let snap = Snapshot::of(s);
     let positions = flatten(&snap.positions);
     let velocity = flatten(&snap.velocity);
@@ -720,6 +789,7 @@ fn add_frame<const D: usize>(series: &mut Option<VtuSeries>, s: &TwoPhaseSolver<
         ("phase", FieldRef::U8(&snap.phase)),
         ("velocity", FieldRef::Vector(&velocity)),
         ("pressure", FieldRef::Scalar(&snap.pressure)),
+        ("number_density", FieldRef::Scalar(&snap.number_density)),
     ];
-    series.add(s.time, D, &positions, &fields);
+    series.add(time, D, &positions, &fields);
 }

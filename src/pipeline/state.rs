@@ -2,11 +2,12 @@
 //! (scene datasets plus velocity, number density, pressure, phase; DESIGN.md).
 
 use crate::io::scene_file::write_scene_with_fields;
-use crate::io::{AttrValue, FieldRef};
+use crate::io::{AttrValue, FieldRef, StateExtras};
 use crate::math::{Real, Vector};
 use crate::scene::Scene;
 use crate::solvers::integrator::FlowSolver;
 use crate::solvers::model::Model;
+use crate::solvers::params::{DensityMethod, FlowParams, Sweeps};
 use std::path::Path;
 
 /// Phase written for solid particles (fluid particles carry 0 or 1).
@@ -51,27 +52,111 @@ pub fn flatten<const D: usize>(v: &[Vector<D>]) -> Vec<Real> {
     v.iter().flat_map(|x| x.iter().copied()).collect()
 }
 
-/// Write `snap` on top of `scene` as a state file with extra root attributes (atomic).
+/// What a state file says about the run that wrote it.
+pub struct RunRecord<'a> {
+    /// `flow`, `drainage`, `imbibition` or `steady-state` (root attribute `run`).
+    pub run: &'a str,
+    /// Meaning of the phase codes in this run (the `legend` attribute of `phase`).
+    pub phase_legend: &'a str,
+    /// Every setting of the run (the `/parameters` group), each name ending in its unit.
+    pub parameters: &'a [(&'a str, AttrValue)],
+}
+
+/// Write `snap` on top of `scene` as a state file: root attributes `step`, `time` and `run`,
+/// the run's parameters, the per-particle fields with their legends (atomic).
 pub fn write_state<const D: usize>(
     path: &Path,
     scene: &Scene<D>,
     snap: &Snapshot<D>,
-    attrs: &[(&str, AttrValue)],
+    record: &RunRecord,
 ) -> anyhow::Result<()> {
     let mut state = scene.clone();
     state.particles.positions = snap.positions.clone();
     let velocity = flatten(&snap.velocity);
-    let mut all = vec![
+    let attrs = [
         ("step", AttrValue::U64(snap.step as u64)),
         ("time", AttrValue::F64(snap.time)),
+        ("run", AttrValue::Str(record.run.to_string())),
     ];
-    all.extend(attrs.iter().cloned());
     let fields = [
         ("velocity", FieldRef::Vector(&velocity)),
         ("number_density", FieldRef::Scalar(&snap.number_density)),
         ("pressure", FieldRef::Scalar(&snap.pressure)),
         ("phase", FieldRef::U8(&snap.phase)),
     ];
-    write_scene_with_fields(path, &state, &all, &fields)?;
+    let extras = StateExtras {
+        attrs: &attrs,
+        parameters: record.parameters,
+        fields: &fields,
+        legends: &[("phase", record.phase_legend)],
+    };
+    write_scene_with_fields(path, &state, &extras)?;
     Ok(())
+}
+
+/// The parameters every run shares: the fluid (phase 0 in two-phase runs), the drive and
+/// the numerics of [`FlowParams`], with `axis` the drive axis.
+pub fn flow_parameters<const D: usize>(
+    params: &FlowParams<D>,
+    axis: usize,
+) -> Vec<(&'static str, AttrValue)> {
+    // Destructured without `..` so that a new parameter fails to compile here.
+    let FlowParams {
+        density,
+        viscosity,
+        body_acceleration,
+        sound_speed,
+        background_pressure,
+        skin,
+        density_error_limit,
+        density_method,
+        sweeps,
+        shifting,
+    } = params;
+    let mass_density = if D == 3 {
+        "density_kg_per_m3"
+    } else {
+        "density_kg_per_m2"
+    };
+    vec![
+        (
+            "axis",
+            AttrValue::Str(crate::math::axis_name(axis).to_string()),
+        ),
+        (mass_density, AttrValue::F64(*density)),
+        ("viscosity_pa_s", AttrValue::F64(*viscosity)),
+        (
+            "body_acceleration_m_per_s2",
+            AttrValue::F64(body_acceleration[axis]),
+        ),
+        ("sound_speed_m_per_s", AttrValue::F64(*sound_speed)),
+        (
+            "background_pressure_pa",
+            AttrValue::F64(*background_pressure),
+        ),
+        ("neighbor_skin_m", AttrValue::F64(*skin)),
+        ("density_error_limit", AttrValue::F64(*density_error_limit)),
+        (
+            "density_method",
+            AttrValue::Str(
+                match density_method {
+                    DensityMethod::Summation => "summation",
+                    DensityMethod::Continuity => "continuity",
+                }
+                .into(),
+            ),
+        ),
+        (
+            "sweeps_per_step",
+            AttrValue::U64(if params.one_sweep() { 1 } else { 2 }),
+        ),
+        (
+            "sweeps",
+            AttrValue::U64(match sweeps {
+                Sweeps::One => 1,
+                Sweeps::Two => 2,
+            }),
+        ),
+        ("shifting", AttrValue::F64(*shifting)),
+    ]
 }

@@ -363,6 +363,7 @@ pub fn build_scene<const D: usize>(
         buffer_layers,
         source,
         report: out.report,
+        grid: None,
     };
     Ok((scene, out.timings))
 }
