@@ -113,7 +113,7 @@ fn periodic_rock_like_image_converges_with_its_residual_reported() {
     );
     eprintln!(
         "disks 64^2: k = {} px^2, {} iterations, residual {}, {} s",
-        j["permeability_reduced"], j["iterations"], j["residual"], j["wall_seconds"]
+        j["permeability_reduced"], j["iterations"], j["residual"], j["wall_s"]
     );
     assert_eq!(j["solver"], "steady");
     assert_eq!(j["converged"], true);

@@ -69,6 +69,8 @@ fn drainage_writes_results_plots_and_series() {
         "--max-steps",
         "300",
         "--vtk",
+        "--frame-every",
+        "5",
     ]);
     ok(&o);
     let j: Value =
@@ -86,7 +88,12 @@ fn drainage_writes_results_plots_and_series() {
         "kr_crossing",
         "converged",
         "wall_seconds",
+        "breakthrough_time_s",
+        "wall_s",
         "permeability_m2",
+        "porekit_version",
+        "command",
+        "units",
     ] {
         assert!(j.get(key).is_some(), "relperm.json lacks {key}: {j}");
     }
@@ -144,7 +151,36 @@ fn drainage_writes_results_plots_and_series() {
     ] {
         assert!(out.join(f).is_file(), "missing {f}");
     }
-    assert!(std::fs::read_dir(out.join("series")).unwrap().count() >= 2);
+    // A frame every 5 samples from the first, and the final state.
+    let samples = csv.lines().count() - 1;
+    let frames = std::fs::read_dir(out.join("series")).unwrap().count();
+    assert_eq!(frames, samples.div_ceil(5) + 1, "{samples} samples");
+    assert_eq!(j["input"]["path"], sc.as_str());
+    assert_eq!(j["input"]["sha256"].as_str().unwrap().len(), 64);
+    assert_eq!(j["units"]["wall_s"], "s");
+    // The state file says what its phases mean and how it was made.
+    let state = out.join("state.h5");
+    let f = hdf5::File::open(&state).unwrap();
+    let text = |a: hdf5::Attribute| {
+        a.read_scalar::<hdf5::types::VarLenUnicode>()
+            .unwrap()
+            .to_string()
+    };
+    let legend = text(
+        f.dataset("particles/phase")
+            .unwrap()
+            .attr("legend")
+            .unwrap(),
+    );
+    assert!(legend.starts_with("0 invading non-wetting"), "{legend}");
+    let params = f.group("parameters").unwrap();
+    assert_eq!(text(params.attr("process").unwrap()), "drainage");
+    let sigma: f64 = params
+        .attr("interfacial_tension_n_per_m")
+        .unwrap()
+        .read_scalar()
+        .unwrap();
+    assert_eq!(sigma, 0.03);
 }
 
 #[test]
@@ -163,6 +199,7 @@ fn steady_state_gives_one_point_per_saturation() {
         "0.3,0.7",
         "--max-steps",
         "200",
+        "--vtk",
     ]));
     let j: Value =
         serde_json::from_slice(&std::fs::read(out.join("relperm.json")).unwrap()).unwrap();
@@ -221,6 +258,21 @@ fn steady_state_gives_one_point_per_saturation() {
         "crossing at {got}, interpolated {want}"
     );
     assert!(out.join("kr.svg").is_file() && !out.join("recovery.svg").exists());
+    // --vtk: one frame per saturation point, at its target saturation.
+    let pvd = std::fs::read_to_string(out.join("series.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet ").count(), 2, "{pvd}");
+    assert!(
+        pvd.contains("timestep=\"3e-1\"") && pvd.contains("timestep=\"7e-1\""),
+        "{pvd}"
+    );
+    let f = hdf5::File::open(&state).unwrap();
+    let legend = f
+        .dataset("particles/phase")
+        .unwrap()
+        .attr("legend")
+        .unwrap();
+    let legend = legend.read_scalar::<hdf5::types::VarLenUnicode>().unwrap();
+    assert!(legend.as_str().starts_with("0 wetting fluid"), "{legend}");
 }
 
 fn bad(args: &[&str], needles: &[&str]) {
@@ -250,6 +302,10 @@ fn bad_input_exits_1_naming_field_and_value() {
         &["--contact-angle", "-5"],
     );
     bad(&["--process", "soak"], &["--process", "soak"]);
+    bad(
+        &["--process", "drainage", "--frame-every", "0"],
+        &["--frame-every", "0"],
+    );
     bad(
         &["--process", "steady-state", "--saturations", "0.5,1.2"],
         &["--saturations", "1.2"],

@@ -2,7 +2,7 @@
 (docs/performance.md, *Two-phase step cost*).
 
 Runs `porekit relperm` (drainage) and `porekit flow` on the same scene for the same number of
-steps, interleaved REPS times, and prints the medians of the summed `step_seconds` and
+steps, interleaved REPS times, and prints the medians of the summed `step_wall_s` and
 their ratio. Usage: cost.py PK PACK OUT THREADS STEPS REPS K G FLUIDS...
 """
 import json, os, statistics, subprocess, sys
@@ -20,8 +20,8 @@ for r in range(int(reps)):
     # The single-phase run: the wetting fluid alone at the same drive.
     subprocess.run([pk, "--threads", threads, "flow", pack, "--solver", "lagrangian", "--density", "1", "--viscosity", "1",
                     "--acceleration", g, "--max-steps", steps, "-o", fl], **quiet)
-    s2 = json.load(open(os.path.join(rp, "relperm.json")))["step_seconds"]
-    s1 = json.load(open(os.path.join(fl, "flow.json")))["step_seconds"]
+    s2 = json.load(open(os.path.join(rp, "relperm.json")))["step_wall_s"]
+    s1 = json.load(open(os.path.join(fl, "flow.json")))["step_wall_s"]
     two.append(sum(s2.values()))
     one.append(sum(s1.values()))
     parts2.append(s2)

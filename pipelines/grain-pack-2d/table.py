@@ -15,9 +15,9 @@ for name in ["drain", "imb", "drain2g"]:
         print(f"| {name} | (no relperm.json: not run, or stopped; see its relperm.csv) |")
         continue
     d = json.load(open(path))
-    bt, c = d["breakthrough_time"], d.get("kr_crossing")
+    bt, c = d["breakthrough_time_s"], d.get("kr_crossing")
     fmt = lambda x: "-" if x is None else f"{x:.3f}"
-    print(f"| {name} | {d['body_acceleration_m_s2']:.4f} | {d['steps']} | {d['simulated_time']:.1f} | "
+    print(f"| {name} | {d['body_acceleration_m_per_s2']:.4f} | {d['steps']} | {d['simulated_time_s']:.1f} | "
           f"{d['final_saturation_wetting']:.4f} | {d['residual_saturation']:.4f} | {d['recovery_factor']:.4f} | "
           f"{fmt(bt)} | {fmt(c and c['saturation_wetting'])} | {fmt(c and c['saturation_invading'])} | "
           f"{d['converged']} |")

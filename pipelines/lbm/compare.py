@@ -99,12 +99,14 @@ def run_porekit(pk, name, img_dir, out, threads, flags, timeout):
     if "permeability_reduced" not in j and isinstance(j.get("runs"), list) and j["runs"]:
         r = j["runs"][0]
     res["status"] = "ok"
-    for key in ("permeability_reduced", "wall_seconds", "converged", "solver", "iterations", "residual",
+    for key in ("permeability_reduced", "wall_s", "converged", "solver", "iterations", "residual",
                 "steps", "porosity", "permeability_m2"):
         if key in r:
             res[key] = r[key]
         elif key in j:
             res[key] = j[key]
+    if "wall_s" in res:  # this script's rows name porekit's and LBM's wall time alike
+        res["wall_seconds"] = res.pop("wall_s")
     res["k_voxel2"] = res.get("permeability_reduced")
     return res
 
@@ -156,7 +158,7 @@ def write_md(rows, path, header):
     lines.append("")
     lines.append("k in voxel^2 (porekit: `permeability_reduced`, one particle per voxel). Differences are "
                  "(k_porekit - k_LBM) / k_LBM. LBM wall = kernel generation + set-up + time loop; porekit flow "
-                 "wall = `flow.json` `wall_seconds` (solver set-up + loop; mesh not included).")
+                 "wall = `flow.json` `wall_s` (solver set-up + loop; mesh not included).")
     with open(path, "w") as fh:
         fh.write("\n".join(lines) + "\n")
 

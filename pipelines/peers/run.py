@@ -207,13 +207,13 @@ def run_porekit(case, threads, steps, tag, tolerance="1e-12", vtk=False):
     d = json.load(open(os.path.join(outdir, "flow.json")))
     W = CASES[case]["W"]
     # porekit's Darcy velocity is superficial over the whole image (incl. its solid rows);
-    # the pore mean velocity is darcy/porosity (= flow.json mean_pore_velocity).
-    upore = d["darcy_velocity"][0] / d["porosity"]
+    # the pore mean velocity is darcy/porosity (= flow.json mean_pore_velocity_m_per_s).
+    upore = d["darcy_velocity_m_per_s"][0] / d["porosity"]
     rec = dict(code="porekit", case=case, par=f"{threads} thr", fluid=d["particles_fluid"],
-               total=d["particles_fluid"] + d["particles_solid"], steps=d["steps"], wall=d["wall_seconds"],
+               total=d["particles_fluid"] + d["particles_solid"], steps=d["steps"], wall=d["wall_s"],
                elapsed=el, cpu=cpu, load=load, umean=upore / u_mean_an(W),
                k_over_an=d["permeability_m2"] / d["porosity"] / (W * W / 12),
-               converged=d["converged"], sim_time=d["simulated_time"], cmd=" ".join(cmd))
+               converged=d["converged"], sim_time=d["simulated_time_s"], cmd=" ".join(cmd))
     if vtk:
         rec["umax"] = porekit_umax(os.path.join(outdir, "flow.vtu"), d["particles_fluid"]) / u_max_an(W)
     # history: mean pore velocity / analytic vs step

@@ -974,7 +974,8 @@ mod tests {
             };
             assert_eq!(text("particles/velocity", "units"), "m/s");
             assert_eq!(text("particles/volume", "units"), "m^3");
-            assert_eq!(text("particles/number_density", "units"), "m^-3");
+            assert_eq!(text("particles/surface_distance", "units"), "m");
+            assert_eq!(dataset_doc("number_density", 2).unwrap().0, "m^-2");
             assert_eq!(text("particles/phase", "legend"), "0 water, 1 oil");
             assert_eq!(text("particles/kind", "legend"), KIND_LEGEND);
             for name in f.group("particles").unwrap().member_names().unwrap() {

@@ -4,6 +4,7 @@ use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::table::{write_flow_history, write_steady_history};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Axis, Real, Vector};
+use crate::pipeline::describe::{describe, mass_density_key};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
@@ -95,12 +96,12 @@ struct PermeabilityResult {
     permeability_reduced: Real,
     permeability_tensor_row_m2: Vec<Real>,
     porosity: Real,
-    darcy_velocity: Vec<Real>,
-    mean_pore_velocity: Real,
+    darcy_velocity_m_per_s: Vec<Real>,
+    mean_pore_velocity_m_per_s: Real,
     reynolds: Real,
     reynolds_length_m: Real,
     converged: bool,
-    wall_seconds: Real,
+    wall_s: Real,
     particles_fluid: usize,
     particles_solid: usize,
     particles_solid_dropped: usize,
@@ -149,12 +150,12 @@ impl PermeabilityResult {
                 .map(|j| darcy_permeability(viscosity, density, g, ud[j]))
                 .collect(),
             porosity: scene.porosity,
-            darcy_velocity: ud.as_slice().to_vec(),
-            mean_pore_velocity,
+            darcy_velocity_m_per_s: ud.as_slice().to_vec(),
+            mean_pore_velocity_m_per_s: mean_pore_velocity,
             reynolds: mean_pore_velocity.abs() * l * density / viscosity,
             reynolds_length_m: l,
             converged,
-            wall_seconds,
+            wall_s: wall_seconds,
             particles_fluid: scene.particles.n_fluid,
             particles_solid: scene.particles.n_solid(),
             particles_solid_dropped: scene.report.solid_dropped,
@@ -169,7 +170,7 @@ impl PermeabilityResult {
             self.permeability_m2,
             self.permeability_md,
             self.permeability_reduced,
-            self.wall_seconds,
+            self.wall_s,
             if self.converged {
                 "converged"
             } else {
@@ -336,6 +337,7 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     } else {
         runs.pop().unwrap().json
     };
+    let result = describe(result, &s.scene)?;
     let path = s.output.join("flow.json");
     write_bytes_atomic(&path, serde_json::to_string_pretty(&result)?.as_bytes())?;
     info!("wrote {}", path.display());
@@ -440,7 +442,7 @@ fn run_axis<const D: usize>(
     core.require_physical("Lagrangian").map_err(|e| {
         NumericsFailure(format!(
             "{e} (Mach number {:.2}: lower --acceleration); the last state is in {}",
-            core.mean_pore_velocity / params.sound_speed,
+            core.mean_pore_velocity_m_per_s / params.sound_speed,
             state_path.display()
         ))
     })?;
@@ -449,17 +451,17 @@ fn run_axis<const D: usize>(
     }
     Ok(core.with(json!({
         "steps": steps,
-        "simulated_time": solver.time,
-        "particle_steps_per_second": n_fluid as Real * steps as Real / wall,
+        "simulated_time_s": solver.time,
+        "particle_steps_per_s": n_fluid as Real * steps as Real / wall,
         "neighbor_builds": solver.neighbor_builds,
         "neighbor_skin_m": params.skin,
         "sweeps_per_step": if params.one_sweep() { 1 } else { 2 },
         "cell_reynolds": params.sound_speed * scene.smoothing_length / params.kinematic_viscosity(),
-        "step_seconds": solver.timings,
-        "density_kg_m3": params.density,
+        "step_wall_s": solver.timings,
+        (mass_density_key("density", D)): params.density,
         "viscosity_pa_s": mu,
-        "body_acceleration_m_s2": g,
-        "sound_speed_m_s": params.sound_speed,
+        "body_acceleration_m_per_s2": g,
+        "sound_speed_m_per_s": params.sound_speed,
         "mach": solver.max_speed() / params.sound_speed,
         "background_pressure_pa": params.background_pressure,
         "max_density_error": solver.max_density_error().1,
@@ -554,16 +556,16 @@ fn run_axis_steady<const D: usize>(
     Ok(core.with(json!({
         "permeability_change_last_10_iterations": k_change,
         "steps": 0,
-        "simulated_time": 0.0,
-        "setup_seconds": setup_seconds,
-        "particle_iterations_per_second": n_fluid as Real * out.iterations as Real / wall,
+        "simulated_time_s": 0.0,
+        "setup_s": setup_seconds,
+        "particle_iterations_per_s": n_fluid as Real * out.iterations as Real / wall,
         "unknowns": system.unknowns(),
         "krylov": krylov_name(method),
         "pressure_stabilisation": s.steady.stabilisation,
         "pressure_gauge_share": sol.gauge_share,
-        "density_kg_m3": rho,
+        (mass_density_key("density", D)): rho,
         "viscosity_pa_s": mu,
-        "body_acceleration_m_s2": g,
+        "body_acceleration_m_per_s2": g,
         "tolerance": stop.tolerance,
     })))
 }

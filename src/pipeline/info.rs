@@ -36,7 +36,8 @@ pub fn summary<const D: usize>(scene: &Scene<D>) -> serde_json::Value {
 pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
     let value = crate::with_dim!(read_scene_dim(file)?, summary_of_file(file))?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&value)?);
+        let described = crate::pipeline::describe::describe(value, file)?;
+        println!("{}", serde_json::to_string_pretty(&described)?);
         return Ok(());
     }
     let r = &value["report"];

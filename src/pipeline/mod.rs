@@ -1,6 +1,7 @@
 //! Stage drivers: read inputs -> build -> run numerics -> write outputs. The only code
 //! that touches both `io` and the numerics.
 
+pub mod describe;
 pub mod flow;
 pub mod info;
 pub mod mesh;

@@ -13,6 +13,7 @@ use crate::io::vtk::VtuSeries;
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Real};
 use crate::physics::Fluid;
+use crate::pipeline::describe::describe;
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
@@ -136,7 +137,7 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
     result.warnings.extend(kernel_warning);
     let path = s.output.join("relperm.json");
     // Through a `Value`, whose map writes the keys in sorted order.
-    let json = serde_json::to_value(&result)?;
+    let json = describe(serde_json::to_value(&result)?, &s.scene)?;
     write_bytes_atomic(&path, serde_json::to_string_pretty(&json)?.as_bytes())?;
     info!("wrote {}", path.display());
     Ok(())
@@ -160,7 +161,7 @@ struct RelpermResult {
     #[serde(rename = "permeability_mD")]
     permeability_md: Real,
     warnings: Vec<String>,
-    wall_seconds: Real,
+    wall_s: Real,
     #[serde(flatten)]
     by_process: ProcessResult,
 }
@@ -184,18 +185,18 @@ struct DisplacementResult {
     residual_phase: &'static str,
     final_saturation_wetting: Real,
     recovery_factor: Real,
-    breakthrough_time: Option<Real>,
+    breakthrough_time_s: Option<Real>,
     steps: usize,
-    step_seconds: StepTimings,
+    step_wall_s: StepTimings,
     neighbor_builds: usize,
     wall_field_fits: Real,
-    simulated_time: Real,
-    body_acceleration_m_s2: Real,
-    sound_speed_m_s: Real,
-    interfacial_tension_n_m: Real,
+    simulated_time_s: Real,
+    body_acceleration_m_per_s2: Real,
+    sound_speed_m_per_s: Real,
+    interfacial_tension_n_per_m: Real,
     particles_fluid: usize,
     particles_solid: usize,
-    particle_steps_per_second: Real,
+    particle_steps_per_s: Real,
 }
 
 /// A key of every relperm.json that a steady-state run has no value for (written as null).
@@ -208,7 +209,7 @@ struct SteadyStateResult {
     initial_saturation: NotMeasured,
     residual_saturation: NotMeasured,
     recovery_factor: NotMeasured,
-    breakthrough_time: NotMeasured,
+    breakthrough_time_s: NotMeasured,
     points: Vec<SteadyStatePoint>,
 }
 
@@ -218,11 +219,11 @@ struct SteadyStatePoint {
     saturation_wetting: Real,
     kr_wetting: Real,
     kr_nonwetting: Real,
-    flux_wetting_m_s: Real,
-    flux_nonwetting_m_s: Real,
+    flux_wetting_m_per_s: Real,
+    flux_nonwetting_m_per_s: Real,
     converged: bool,
     steps: usize,
-    step_seconds: StepTimings,
+    step_wall_s: StepTimings,
     capillary_number: Real,
 }
 
@@ -257,7 +258,7 @@ impl RelpermResult {
             permeability_m2: k,
             permeability_md: millidarcy(k),
             warnings: outcome.warnings,
-            wall_seconds: start.elapsed().as_secs_f64(),
+            wall_s: start.elapsed().as_secs_f64(),
             by_process,
         }
     }
@@ -479,18 +480,18 @@ fn displacement<const D: usize>(
         residual_phase: if wet == 1 { "wetting" } else { "nonwetting" },
         final_saturation_wetting: wetting_saturation(last.saturation_0, wet),
         recovery_factor: recovery,
-        breakthrough_time: outcome.breakthrough_time,
+        breakthrough_time_s: outcome.breakthrough_time,
         steps: solver.steps,
-        step_seconds: solver.timings,
+        step_wall_s: solver.timings,
         neighbor_builds: solver.neighbor_builds,
         wall_field_fits: solver.wall_field_fits(),
-        simulated_time: solver.time,
-        body_acceleration_m_s2: g,
-        sound_speed_m_s: solver.params.sound_speed,
-        interfacial_tension_n_m: s.sigma,
+        simulated_time_s: solver.time,
+        body_acceleration_m_per_s2: g,
+        sound_speed_m_per_s: solver.params.sound_speed,
+        interfacial_tension_n_per_m: s.sigma,
         particles_fluid: n_fluid,
         particles_solid: scene.particles.n_solid(),
-        particle_steps_per_second: n_fluid as Real * solver.steps as Real
+        particle_steps_per_s: n_fluid as Real * solver.steps as Real
             / start.elapsed().as_secs_f64(),
     });
     let outcome = Outcome {
@@ -574,11 +575,11 @@ fn steady_state<const D: usize>(
             saturation_wetting: sat,
             kr_wetting: out.kr[0],
             kr_nonwetting: out.kr[1],
-            flux_wetting_m_s: out.flux[0],
-            flux_nonwetting_m_s: out.flux[1],
+            flux_wetting_m_per_s: out.flux[0],
+            flux_nonwetting_m_per_s: out.flux[1],
             converged: out.converged,
             steps: solver.steps,
-            step_seconds: solver.timings,
+            step_wall_s: solver.timings,
             capillary_number: fluids[1].viscosity * ((out.flux[0] + out.flux[1]) / porosity).abs()
                 / s.sigma,
         });
@@ -623,7 +624,7 @@ fn steady_state<const D: usize>(
         initial_saturation: NotMeasured,
         residual_saturation: NotMeasured,
         recovery_factor: NotMeasured,
-        breakthrough_time: NotMeasured,
+        breakthrough_time_s: NotMeasured,
         points,
     });
     Ok(RelpermResult::new(s, k, outcome, by_process, start))
