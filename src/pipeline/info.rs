@@ -128,6 +128,7 @@ pub fn export(file: &Path, output: Option<&Path>, grid: bool) -> anyhow::Result<
         None if grid => file.with_extension("vti"),
         None => bail!("no output: give -o OUT.vtu|OUT.vti|OUT.npy|OUT.tif, or --grid"),
     };
+    crate::io::refuse_overwriting_input(file, [output.clone()])?;
     let format = export_format(&output, grid)?;
     crate::io::require_output_directory(&output)?;
     crate::with_dim!(read_scene_dim(file)?, export_dim(file, &output, format))
