@@ -5,6 +5,7 @@ use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::table::{write_flow_history, write_steady_history};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Axis, Real, Vector};
+use crate::pipeline::describe::{describe, mass_density_key};
 use crate::pipeline::interrupt::{self, Interrupted, Signal};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
@@ -102,12 +103,12 @@ struct PermeabilityResult {
     permeability_reduced: Real,
     permeability_tensor_row_m2: Vec<Real>,
     porosity: Real,
-    darcy_velocity: Vec<Real>,
-    mean_pore_velocity: Real,
+    darcy_velocity_m_per_s: Vec<Real>,
+    mean_pore_velocity_m_per_s: Real,
     reynolds: Real,
     reynolds_length_m: Real,
     converged: bool,
-    wall_seconds: Real,
+    wall_s: Real,
     particles_fluid: usize,
     particles_solid: usize,
     particles_solid_dropped: usize,
@@ -156,12 +157,12 @@ impl PermeabilityResult {
                 .map(|j| darcy_permeability(viscosity, density, g, ud[j]))
                 .collect(),
             porosity: scene.porosity,
-            darcy_velocity: ud.as_slice().to_vec(),
-            mean_pore_velocity,
+            darcy_velocity_m_per_s: ud.as_slice().to_vec(),
+            mean_pore_velocity_m_per_s: mean_pore_velocity,
             reynolds: mean_pore_velocity.abs() * l * density / viscosity,
             reynolds_length_m: l,
             converged,
-            wall_seconds,
+            wall_s: wall_seconds,
             particles_fluid: scene.particles.n_fluid,
             particles_solid: scene.particles.n_solid(),
             particles_solid_dropped: scene.report.solid_dropped,
@@ -176,7 +177,7 @@ impl PermeabilityResult {
             self.permeability_m2,
             self.permeability_md,
             self.permeability_reduced,
-            self.wall_seconds,
+            self.wall_s,
             if self.converged {
                 "converged"
             } else {
@@ -366,6 +367,7 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     } else {
         runs.pop().unwrap().json
     };
+    let result = describe(result, &s.scene)?;
     let path = s.output.join("flow.json");
     write_bytes_atomic(&path, serde_json::to_string_pretty(&result)?.as_bytes())?;
     info!("wrote {}", path.display());
@@ -438,7 +440,14 @@ fn run_axis<const D: usize>(
         Ok(o) => o,
         Err(e) => {
             let failed_at = solver.steps;
-            write_state(&state_path, scene, &last_good, &params, axis)?;
+            write_state(
+                &state_path,
+                scene,
+                &last_good,
+                &params,
+                axis,
+                &lagrangian_parameters(&ctl),
+            )?;
             write_flow_history(&s.output.join(format!("history{suffix}.csv")), &history)?;
             return Err(NumericsFailure(format!("the flow went unstable at step {failed_at}: {e}; the last good state (step {}) is in {}", last_good.step, state_path.display())).into());
         }
@@ -475,13 +484,20 @@ fn run_axis<const D: usize>(
         &outcome.samples,
     )?;
     let snap = Snapshot::of(&solver);
-    write_state(&state_path, scene, &snap, &params, axis)?;
+    write_state(
+        &state_path,
+        scene,
+        &snap,
+        &params,
+        axis,
+        &lagrangian_parameters(&ctl),
+    )?;
     let interrupted = interrupt::requested().filter(|_| outcome.interrupted);
     if interrupted.is_none() {
         core.require_physical("Lagrangian").map_err(|e| {
             NumericsFailure(format!(
                 "{e} (Mach number {:.2}: lower --acceleration); the last state is in {}",
-                core.mean_pore_velocity / params.sound_speed,
+                core.mean_pore_velocity_m_per_s / params.sound_speed,
                 state_path.display()
             ))
         })?;
@@ -492,17 +508,17 @@ fn run_axis<const D: usize>(
     let mut result = core.with(json!({
         "interrupted": interrupted.is_some(),
         "steps": steps,
-        "simulated_time": solver.time,
-        "particle_steps_per_second": n_fluid as Real * steps as Real / wall,
+        "simulated_time_s": solver.time,
+        "particle_steps_per_s": n_fluid as Real * steps as Real / wall,
         "neighbor_builds": solver.neighbor_builds,
         "neighbor_skin_m": params.skin,
         "sweeps_per_step": if params.one_sweep() { 1 } else { 2 },
         "cell_reynolds": params.sound_speed * scene.smoothing_length / params.kinematic_viscosity(),
-        "step_seconds": solver.timings,
-        "density_kg_m3": params.density,
+        "step_wall_s": solver.timings,
+        (mass_density_key("density", D)): params.density,
         "viscosity_pa_s": mu,
-        "body_acceleration_m_s2": g,
-        "sound_speed_m_s": params.sound_speed,
+        "body_acceleration_m_per_s2": g,
+        "sound_speed_m_per_s": params.sound_speed,
         "mach": solver.max_speed() / params.sound_speed,
         "background_pressure_pa": params.background_pressure,
         "max_density_error": solver.max_density_error().1,
@@ -565,7 +581,7 @@ fn run_axis_steady<const D: usize>(
             if let Some(x) = point {
                 let c = Checkpoint {
                     iterations: p.iteration,
-                    method: method_name(method),
+                    method: krylov_name(method),
                     tolerance: stop.tolerance,
                     axis,
                     unknowns: x.to_vec(),
@@ -655,6 +671,7 @@ fn run_axis_steady<const D: usize>(
         &snap,
         &params,
         axis,
+        &steady_parameters(&s.steady, method),
     )?;
     if s.vtk {
         write_flow_vtu(&s.output.join(format!("flow{suffix}.vtu")), scene, &snap)?;
@@ -664,28 +681,20 @@ fn run_axis_steady<const D: usize>(
         "resumed_from_iteration": resumed.as_ref().map(|c| c.iterations),
         "permeability_change_last_10_iterations": k_change,
         "steps": 0,
-        "simulated_time": 0.0,
-        "setup_seconds": setup_seconds,
-        "particle_iterations_per_second": n_fluid as Real * out.iterations as Real / wall,
+        "simulated_time_s": 0.0,
+        "setup_s": setup_seconds,
+        "particle_iterations_per_s": n_fluid as Real * out.iterations as Real / wall,
         "unknowns": system.unknowns(),
-        "krylov": method_name(method),
+        "krylov": krylov_name(method),
         "pressure_stabilisation": s.steady.stabilisation,
         "pressure_gauge_share": sol.gauge_share,
-        "density_kg_m3": rho,
+        (mass_density_key("density", D)): rho,
         "viscosity_pa_s": mu,
-        "body_acceleration_m_s2": g,
+        "body_acceleration_m_per_s2": g,
         "tolerance": stop.tolerance,
     }));
     result.interrupted = interrupted;
     Ok(result)
-}
-
-/// The Krylov method as `flow.json` and checkpoints name it.
-fn method_name(method: Method) -> String {
-    match method {
-        Method::Gmres { restart } => format!("gmres({restart})"),
-        Method::Bicgstab => "bicgstab".to_string(),
-    }
 }
 
 /// The checkpoint at `path` to resume from, checked against this solve; `None` (a fresh
@@ -705,7 +714,7 @@ fn resume_point(
         return Ok(None);
     }
     let c = read_checkpoint(path)?;
-    let name = method_name(method);
+    let name = krylov_name(method);
     if c.unknowns.len() != unknowns || c.method != name || c.axis != axis {
         bail!(
             "{}: the checkpoint is of another solve ({} unknowns, {}, axis {}; this one has {unknowns}, {name}, axis {}): resume with the scene and flags it was written with, or delete it",
@@ -822,29 +831,65 @@ impl ResidualBar {
     }
 }
 
-/// State file of a flow run: the snapshot plus the run parameters.
+/// Phase legend of a single-phase state file.
+const FLOW_PHASE_LEGEND: &str = "0 fluid, 2 solid";
+
+/// State file of a flow run: the snapshot plus the run parameters (`solver_parameters`: the
+/// solver's own, after the shared [`state::flow_parameters`]).
 fn write_state<const D: usize>(
     path: &Path,
     scene: &Scene<D>,
     snap: &Snapshot<D>,
     params: &FlowParams<D>,
     axis: usize,
+    solver_parameters: &[(&'static str, AttrValue)],
 ) -> anyhow::Result<()> {
-    let attrs = [
-        ("axis", AttrValue::U64(axis as u64)),
-        ("density_kg_m3", AttrValue::F64(params.density)),
-        ("viscosity_pa_s", AttrValue::F64(params.viscosity)),
+    let mut parameters = state::flow_parameters(params, axis);
+    parameters.extend_from_slice(solver_parameters);
+    let record = state::RunRecord {
+        run: "flow",
+        phase_legend: FLOW_PHASE_LEGEND,
+        parameters: &parameters,
+    };
+    state::write_state(path, scene, snap, &record)
+}
+
+/// The `/parameters` of a Lagrangian run beyond the shared ones.
+fn lagrangian_parameters(
+    ctl: &crate::solvers::plan::SteadyControl,
+) -> Vec<(&'static str, AttrValue)> {
+    vec![
         (
-            "body_acceleration_m_s2",
-            AttrValue::F64(params.body_acceleration[axis]),
+            "solver",
+            AttrValue::Str(FlowSolverKind::Lagrangian.name().into()),
         ),
-        ("sound_speed_m_s", AttrValue::F64(params.sound_speed)),
+        ("tolerance", AttrValue::F64(ctl.tolerance)),
+        ("window_s", AttrValue::F64(ctl.window.length)),
+        ("max_steps", AttrValue::U64(ctl.max_steps as u64)),
+    ]
+}
+
+/// The `/parameters` of a steady solve beyond the shared ones.
+fn steady_parameters(spec: &SteadySpec, method: Method) -> Vec<(&'static str, AttrValue)> {
+    vec![
         (
-            "background_pressure_pa",
-            AttrValue::F64(params.background_pressure),
+            "solver",
+            AttrValue::Str(FlowSolverKind::Steady.name().into()),
         ),
-    ];
-    state::write_state(path, scene, snap, &attrs)
+        ("tolerance", AttrValue::F64(spec.tolerance)),
+        ("max_iterations", AttrValue::U64(spec.max_iterations as u64)),
+        ("krylov", AttrValue::Str(krylov_name(method))),
+        ("pressure_stabilisation", AttrValue::F64(spec.stabilisation)),
+    ]
+}
+
+/// The Krylov method as flow.json, state files and checkpoints name it: `gmres(RESTART)` or
+/// `bicgstab`.
+fn krylov_name(method: Method) -> String {
+    match method {
+        Method::Gmres { restart } => format!("gmres({restart})"),
+        Method::Bicgstab => "bicgstab".to_string(),
+    }
 }
 
 fn write_flow_vtu<const D: usize>(

@@ -13,12 +13,14 @@ use crate::io::vtk::VtuSeries;
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Real};
 use crate::physics::Fluid;
+use crate::pipeline::describe::describe;
 use crate::pipeline::interrupt::{self, Interrupted};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
 use crate::seeding::drop_solid_beyond;
 use crate::solvers::integrator::{FlowSolver, StepTimings, TwoPhaseSolver};
+use crate::solvers::params::Interface;
 use crate::solvers::plan::{
     displacement_window, plan_run, plan_two_phase, steady_state_window, RunSpec, TwoPhaseSpec,
 };
@@ -74,6 +76,8 @@ pub struct RelpermSettings {
     pub max_steps: usize,
     pub pair_cutoff: Real,
     pub vtk: bool,
+    /// Displacements with --vtk: every this many samples a frame (at least 1).
+    pub frame_every: usize,
 }
 
 pub fn run(s: &RelpermSettings) -> anyhow::Result<()> {
@@ -136,7 +140,7 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
     result.warnings.extend(kernel_warning);
     let path = s.output.join("relperm.json");
     // Through a `Value`, whose map writes the keys in sorted order.
-    let json = serde_json::to_value(&result)?;
+    let json = describe(serde_json::to_value(&result)?, &s.scene)?;
     write_bytes_atomic(&path, serde_json::to_string_pretty(&json)?.as_bytes())?;
     info!("wrote {}", path.display());
     match interrupt::requested().filter(|_| result.interrupted) {
@@ -180,7 +184,7 @@ struct RelpermResult {
     #[serde(rename = "permeability_mD")]
     permeability_md: Real,
     warnings: Vec<String>,
-    wall_seconds: Real,
+    wall_s: Real,
     #[serde(flatten)]
     by_process: ProcessResult,
 }
@@ -204,18 +208,18 @@ struct DisplacementResult {
     residual_phase: &'static str,
     final_saturation_wetting: Real,
     recovery_factor: Real,
-    breakthrough_time: Option<Real>,
+    breakthrough_time_s: Option<Real>,
     steps: usize,
-    step_seconds: StepTimings,
+    step_wall_s: StepTimings,
     neighbor_builds: usize,
     wall_field_fits: Real,
-    simulated_time: Real,
-    body_acceleration_m_s2: Real,
-    sound_speed_m_s: Real,
-    interfacial_tension_n_m: Real,
+    simulated_time_s: Real,
+    body_acceleration_m_per_s2: Real,
+    sound_speed_m_per_s: Real,
+    interfacial_tension_n_per_m: Real,
     particles_fluid: usize,
     particles_solid: usize,
-    particle_steps_per_second: Real,
+    particle_steps_per_s: Real,
 }
 
 /// A key of every relperm.json that a steady-state run has no value for (written as null).
@@ -228,7 +232,7 @@ struct SteadyStateResult {
     initial_saturation: NotMeasured,
     residual_saturation: NotMeasured,
     recovery_factor: NotMeasured,
-    breakthrough_time: NotMeasured,
+    breakthrough_time_s: NotMeasured,
     points: Vec<SteadyStatePoint>,
 }
 
@@ -238,11 +242,11 @@ struct SteadyStatePoint {
     saturation_wetting: Real,
     kr_wetting: Real,
     kr_nonwetting: Real,
-    flux_wetting_m_s: Real,
-    flux_nonwetting_m_s: Real,
+    flux_wetting_m_per_s: Real,
+    flux_nonwetting_m_per_s: Real,
     converged: bool,
     steps: usize,
-    step_seconds: StepTimings,
+    step_wall_s: StepTimings,
     capillary_number: Real,
 }
 
@@ -279,7 +283,7 @@ impl RelpermResult {
             permeability_m2: k,
             permeability_md: millidarcy(k),
             warnings: outcome.warnings,
-            wall_seconds: start.elapsed().as_secs_f64(),
+            wall_s: start.elapsed().as_secs_f64(),
             by_process,
         }
     }
@@ -343,6 +347,16 @@ fn single_phase_permeability<const D: usize>(
     ))
 }
 
+/// What the phase codes of a run mean (the `legend` of `phase` in its files); the roles are
+/// those of [`roles`].
+pub fn phase_legend(process: Process) -> &'static str {
+    match process {
+        Process::Drainage => "0 invading non-wetting fluid, 1 resident wetting fluid, 2 solid",
+        Process::Imbibition => "0 invading wetting fluid, 1 resident non-wetting fluid, 2 solid",
+        Process::SteadyState => "0 wetting fluid, 1 non-wetting fluid, 2 solid",
+    }
+}
+
 /// Roles of the two solver phases for a process: (wetting phase index, fluids[0], fluids[1]).
 fn roles(s: &RelpermSettings) -> (u8, [Fluid; 2]) {
     match s.process {
@@ -366,9 +380,6 @@ fn spec_of(s: &RelpermSettings, fluids: [Fluid; 2]) -> TwoPhaseSpec {
         max_steps: s.max_steps,
     }
 }
-
-/// Every 20th sample becomes a VTK frame (with --vtk).
-const FRAME_EVERY: usize = 20;
 
 fn displacement<const D: usize>(
     s: &RelpermSettings,
@@ -408,7 +419,7 @@ fn displacement<const D: usize>(
     };
     let outcome = run_displacement(&mut solver, &ctl, |sv, smp| {
         last_good = Snapshot::of(sv);
-        if history.len().is_multiple_of(FRAME_EVERY) {
+        if history.len().is_multiple_of(s.frame_every) {
             add_frame(&mut frames, sv);
         }
         history.push(smp.clone());
@@ -425,7 +436,7 @@ fn displacement<const D: usize>(
         Ok(o) => o,
         Err(e) => {
             let state = s.output.join("state.h5");
-            write_state(&state, scene, &last_good, &solver)?;
+            write_state(&state, scene, &last_good, s, &solver, &ctl)?;
             write_relperm_csv(
                 &s.output.join("relperm.csv"),
                 &csv_rows(&history, wet, None),
@@ -458,7 +469,9 @@ fn displacement<const D: usize>(
         &s.output.join("state.h5"),
         scene,
         &Snapshot::of(&solver),
+        s,
         &solver,
+        &ctl,
     )?;
     plots(s, samples, wet, Some(initial_resident))?;
     let total_pore_velocity = (last.flux[0] + last.flux[1]) / porosity;
@@ -493,18 +506,18 @@ fn displacement<const D: usize>(
         residual_phase: if wet == 1 { "wetting" } else { "nonwetting" },
         final_saturation_wetting: wetting_saturation(last.saturation_0, wet),
         recovery_factor: recovery,
-        breakthrough_time: outcome.breakthrough_time,
+        breakthrough_time_s: outcome.breakthrough_time,
         steps: solver.steps,
-        step_seconds: solver.timings,
+        step_wall_s: solver.timings,
         neighbor_builds: solver.neighbor_builds,
         wall_field_fits: solver.wall_field_fits(),
-        simulated_time: solver.time,
-        body_acceleration_m_s2: g,
-        sound_speed_m_s: solver.params.sound_speed,
-        interfacial_tension_n_m: s.sigma,
+        simulated_time_s: solver.time,
+        body_acceleration_m_per_s2: g,
+        sound_speed_m_per_s: solver.params.sound_speed,
+        interfacial_tension_n_per_m: s.sigma,
         particles_fluid: n_fluid,
         particles_solid: scene.particles.n_solid(),
-        particle_steps_per_second: n_fluid as Real * solver.steps as Real
+        particle_steps_per_s: n_fluid as Real * solver.steps as Real
             / start.elapsed().as_secs_f64(),
     });
     let outcome = Outcome {
@@ -538,6 +551,8 @@ fn steady_state<const D: usize>(
     let window = steady_state_window(scene, &fluids);
     let state_path = s.output.join("state.h5");
     let mut last_solver = None;
+    // With --vtk, one frame per saturation point, its "time" the target saturation.
+    let mut frames = s.vtk.then(|| VtuSeries::new(&s.output));
     let ctl = TwoPhaseControl {
         section: *section,
         fluids,
@@ -561,7 +576,7 @@ fn steady_state<const D: usize>(
         }) {
             Ok(out) => out,
             Err(e) => {
-                write_state(&state_path, scene, &last_good, &solver)?;
+                write_state(&state_path, scene, &last_good, s, &solver, &ctl)?;
                 return Err(NumericsFailure(format!(
                     "the two-phase flow at S_w = {sw} went unstable: {e}; the last good state (step {}) is in {}",
                     last_good.step,
@@ -571,6 +586,9 @@ fn steady_state<const D: usize>(
             }
         };
         all_converged &= out.converged;
+        if let Some(frames) = &mut frames {
+            add_frame_at(frames, sw, &solver);
+        }
         let sat = out
             .samples
             .last()
@@ -588,11 +606,11 @@ fn steady_state<const D: usize>(
             saturation_wetting: sat,
             kr_wetting: out.kr[0],
             kr_nonwetting: out.kr[1],
-            flux_wetting_m_s: out.flux[0],
-            flux_nonwetting_m_s: out.flux[1],
+            flux_wetting_m_per_s: out.flux[0],
+            flux_nonwetting_m_per_s: out.flux[1],
             converged: out.converged,
             steps: solver.steps,
-            step_seconds: solver.timings,
+            step_wall_s: solver.timings,
             capillary_number: fluids[1].viscosity * ((out.flux[0] + out.flux[1]) / porosity).abs()
                 / s.sigma,
         });
@@ -612,7 +630,11 @@ fn steady_state<const D: usize>(
     }
     // The state of the last saturation.
     if let Some(solver) = &last_solver {
-        write_state(&state_path, scene, &Snapshot::of(solver), solver)?;
+        write_state(&state_path, scene, &Snapshot::of(solver), s, solver, &ctl)?;
+    }
+    if let Some(frames) = frames {
+        let (path, count) = frames.finish()?;
+        info!("wrote {} ({count} saturation points)", path.display());
     }
     let mut by_saturation: Vec<(Real, [Real; 2])> =
         samples.iter().map(|x| (x.saturation_0, x.kr)).collect();
@@ -638,7 +660,7 @@ fn steady_state<const D: usize>(
         initial_saturation: NotMeasured,
         residual_saturation: NotMeasured,
         recovery_factor: NotMeasured,
-        breakthrough_time: NotMeasured,
+        breakthrough_time_s: NotMeasured,
         points,
     });
     Ok(RelpermResult::new(s, k, outcome, by_process, start))
@@ -736,19 +758,67 @@ fn plots(
     Ok(())
 }
 
+/// State file of a two-phase run: the snapshot, what its phase codes mean and every
+/// parameter of the run.
 fn write_state<const D: usize>(
     path: &Path,
     scene: &Scene<D>,
     snap: &Snapshot<D>,
-    s: &TwoPhaseSolver<D>,
+    s: &RelpermSettings,
+    sv: &TwoPhaseSolver<D>,
+    ctl: &TwoPhaseControl,
 ) -> anyhow::Result<()> {
-    let attrs = [("sound_speed_m_s", AttrValue::F64(s.params.sound_speed))];
-    state::write_state(path, scene, snap, &attrs)
+    let mut parameters = state::flow_parameters(&sv.params, ctl.section.axis);
+    // Destructured without `..` so that a new interface parameter fails to compile here.
+    let Interface {
+        density,
+        viscosity,
+        sigma,
+        contact_angle_deg,
+        pair_cutoff,
+    } = sv.model.interface;
+    let phase1_density = if D == 3 {
+        "phase1_density_kg_per_m3"
+    } else {
+        "phase1_density_kg_per_m2"
+    };
+    parameters.extend([
+        ("process", AttrValue::Str(s.process.name().into())),
+        (phase1_density, AttrValue::F64(density)),
+        ("phase1_viscosity_pa_s", AttrValue::F64(viscosity)),
+        ("interfacial_tension_n_per_m", AttrValue::F64(sigma)),
+        (
+            "contact_angle_phase0_deg",
+            AttrValue::F64(contact_angle_deg),
+        ),
+        ("pair_cutoff_spacings", AttrValue::F64(pair_cutoff)),
+        ("permeability_m2", AttrValue::F64(ctl.k)),
+        ("tolerance", AttrValue::F64(ctl.tolerance)),
+        ("window_s", AttrValue::F64(ctl.window.length)),
+        ("max_steps", AttrValue::U64(ctl.max_steps as u64)),
+    ]);
+    if s.process == Process::SteadyState {
+        let list: Vec<String> = s.saturations.iter().map(|x| x.to_string()).collect();
+        parameters.push(("saturations", AttrValue::Str(list.join(","))));
+    }
+    let record = state::RunRecord {
+        run: s.process.name(),
+        phase_legend: phase_legend(s.process),
+        parameters: &parameters,
+    };
+    state::write_state(path, scene, snap, &record)
 }
 
-/// Add the solver's phase field to the series (with --vtk).
+/// Add the solver's fields to the series at its time (with --vtk).
 fn add_frame<const D: usize>(series: &mut Option<VtuSeries>, s: &TwoPhaseSolver<D>) {
-    let Some(series) = series else { return };
+    if let Some(series) = series {
+        add_frame_at(series, s.time, s);
+    }
+}
+
+/// Add the fields of `s` to `series` as the frame at `time` (s; the target saturation for
+/// steady state).
+fn add_frame_at<const D: usize>(series: &mut VtuSeries, time: Real, s: &TwoPhaseSolver<D>) {
     let snap = Snapshot::of(s);
     let positions = flatten(&snap.positions);
     let velocity = flatten(&snap.velocity);
@@ -756,6 +826,7 @@ fn add_frame<const D: usize>(series: &mut Option<VtuSeries>, s: &TwoPhaseSolver<
         ("phase", FieldRef::U8(&snap.phase)),
         ("velocity", FieldRef::Vector(&velocity)),
         ("pressure", FieldRef::Scalar(&snap.pressure)),
+        ("number_density", FieldRef::Scalar(&snap.number_density)),
     ];
-    series.add(s.time, D, &positions, &fields);
+    series.add(time, D, &positions, &fields);
 }
