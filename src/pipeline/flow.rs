@@ -561,7 +561,7 @@ fn run_axis_steady<const D: usize>(
     let start = Instant::now();
     let mut bar = residual_bar(stop.tolerance);
     let mut history: Vec<Progress> = Vec::new();
-    // The last exact restart point, kept for the checkpoint written on a stop signal.
+    // The last point to resume from, kept for the checkpoint written on a stop signal.
     let mut restart_point: Option<Checkpoint> = resumed.clone();
     let mut last_checkpoint = Instant::now();
     let mut checkpoint_error = None;
@@ -578,26 +578,34 @@ fn run_axis_steady<const D: usize>(
                 p,
                 p.darcy_velocity.map(|u| darcy_permeability(mu, rho, g, u)),
             );
-            if let Some(x) = point {
-                let c = Checkpoint {
-                    iterations: p.iteration,
-                    method: krylov_name(method),
-                    tolerance: stop.tolerance,
-                    axis,
-                    unknowns: x.to_vec(),
-                };
-                if last_checkpoint.elapsed().as_secs_f64() >= s.checkpoint_every {
-                    if let Err(e) = write_checkpoint(&checkpoint_path, &c) {
-                        checkpoint_error = Some(e);
-                        return ControlFlow::Break(());
+            let stopping = interrupt::requested().is_some();
+            if let Some(point) = point {
+                let due = last_checkpoint.elapsed().as_secs_f64() >= s.checkpoint_every;
+                // Copy the iterate only when it is written or kept: every GMRES restart (the
+                // exact point a stop mid-cycle goes back to), or a BiCGSTAB iteration that is
+                // due or stopping.
+                if point.exact || due || stopping {
+                    let c = Checkpoint {
+                        iterations: p.iteration,
+                        method: krylov_name(method),
+                        tolerance: stop.tolerance,
+                        axis,
+                        unknowns: point.x.to_vec(),
+                    };
+                    if due {
+                        if let Err(e) = write_checkpoint(&checkpoint_path, &c) {
+                            checkpoint_error = Some(e);
+                            return ControlFlow::Break(());
+                        }
+                        last_checkpoint = Instant::now();
                     }
-                    last_checkpoint = Instant::now();
+                    restart_point = Some(c);
                 }
-                restart_point = Some(c);
             }
-            match interrupt::requested() {
-                Some(_) => ControlFlow::Break(()),
-                None => ControlFlow::Continue(()),
+            if stopping {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
             }
         },
     );
@@ -726,9 +734,14 @@ fn resume_point(
         );
     }
     info!(
-        "--resume: continuing from {} at iteration {}",
+        "--resume: continuing from {} at iteration {}{}",
         path.display(),
-        c.iterations
+        c.iterations,
+        if method == Method::Bicgstab {
+            " (BiCGSTAB restarts its recurrence there: the result agrees within the tolerance, not bit for bit)"
+        } else {
+            ""
+        }
     );
     Ok(Some(c))
 }

@@ -55,10 +55,19 @@ pub struct Iteration<'a> {
     pub residual: Real,
     /// The observable `l . x` of the iterate, where one was asked for.
     pub observed: Option<Real>,
-    /// The iterate, where the method continues from it exactly as a fresh solve with
-    /// [`Stop::done`] = `iterations` would: at each GMRES restart. A solve resumed from it
-    /// repeats the uninterrupted one bit for bit.
-    pub restart_point: Option<&'a [Real]>,
+    /// The iterate, where a fresh solve from it with [`Stop::done`] = `iterations` can
+    /// take over: at each GMRES restart, and every BiCGSTAB iteration.
+    pub restart_point: Option<RestartPoint<'a>>,
+}
+
+/// An iterate a solve can be resumed from.
+#[derive(Clone, Copy, Debug)]
+pub struct RestartPoint<'a> {
+    pub x: &'a [Real],
+    /// Whether resuming repeats the uninterrupted solve bit for bit (GMRES, which restarts
+    /// there anyway) or only restarts the method's recurrence (BiCGSTAB: the same answer
+    /// within the tolerance, by other iterates).
+    pub exact: bool,
 }
 
 /// How a solve ended.
@@ -282,7 +291,7 @@ fn gmres(
             iterations,
             residual: beta / b_norm,
             observed: observable.map(|l| dot(l, x)),
-            restart_point: Some(x),
+            restart_point: Some(RestartPoint { x, exact: true }),
         };
         if monitor(&step).is_break() && beta / b_norm >= stop.tolerance {
             return Outcome {
@@ -360,7 +369,7 @@ fn bicgstab(
             iterations,
             residual: res / b_norm,
             observed: observable.map(|l| dot(l, x)),
-            restart_point: None,
+            restart_point: Some(RestartPoint { x, exact: false }),
         };
         if monitor(&step).is_break() {
             interrupted = res / b_norm >= stop.tolerance;
@@ -478,7 +487,8 @@ mod tests {
         let mut x = vec![0.0; n];
         let cut = solve(&mut op, &b, &mut x, method, stop, None, |it| {
             if let Some(point) = it.restart_point {
-                saved = Some((it.iterations, point.to_vec()));
+                assert!(point.exact);
+                saved = Some((it.iterations, point.x.to_vec()));
             }
             if it.iterations >= 45 {
                 ControlFlow::Break(())
@@ -501,6 +511,55 @@ mod tests {
             .iter()
             .zip(&whole)
             .all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+
+    /// BiCGSTAB stopped and resumed from the iterate it stopped on reaches the tolerance and
+    /// the uninterrupted solution within it.
+    #[test]
+    fn bicgstab_resumed_from_its_iterate_reaches_the_same_solution() {
+        let n = 250;
+        let mut op = Tridiagonal(n);
+        let b: Vec<Real> = (0..n).map(|i| 1.0 + (i as Real * 0.2).sin()).collect();
+        let stop = Stop::new(1e-10, 10_000);
+        let go_on = |_: &Iteration| ControlFlow::Continue(());
+        let mut whole = vec![0.0; n];
+        let full = solve(&mut op, &b, &mut whole, Method::Bicgstab, stop, None, go_on);
+        let mut x = vec![0.0; n];
+        let mut saved = None;
+        let cut = solve(&mut op, &b, &mut x, Method::Bicgstab, stop, None, |it| {
+            let point = it
+                .restart_point
+                .expect("every BiCGSTAB iterate is resumable");
+            assert!(!point.exact);
+            saved = Some((it.iterations, point.x.to_vec()));
+            if it.iterations >= 6 {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        });
+        assert!(cut.interrupted && cut.iterations == 6, "{cut:?}");
+        let (done, mut resumed) = saved.unwrap();
+        assert_eq!(resumed, x, "the saved point is the iterate returned");
+        let rest = solve(
+            &mut op,
+            &b,
+            &mut resumed,
+            Method::Bicgstab,
+            Stop { done, ..stop },
+            None,
+            go_on,
+        );
+        assert!(
+            full.converged && rest.converged && rest.iterations > done,
+            "{rest:?}"
+        );
+        let err = resumed
+            .iter()
+            .zip(&whole)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, Real::max);
+        assert!(err < 1e-8, "max difference {err}");
     }
 
     #[test]

@@ -29,7 +29,7 @@ use crate::math::{Domain, Real, Vector};
 use crate::neighbors::{CellList, HalfList, NeighborError, NeighborList, PairSum};
 use crate::physics::{lattice_laplacian_factor, lattice_number_density, PairKernels};
 use crate::scene::Scene;
-use crate::solvers::krylov::{self, LinearOperator, Method, Outcome, Stop};
+use crate::solvers::krylov::{self, LinearOperator, Method, Outcome, RestartPoint, Stop};
 use rayon::prelude::*;
 use std::ops::ControlFlow;
 
@@ -363,8 +363,8 @@ impl<const D: usize> StokesSystem<D> {
 
     /// Solve for the steady flow under `body_acceleration` from the scaled initial guess
     /// `guess` (zeros when `None`). `on_progress` sees the residual after each iteration and,
-    /// where the solve can be resumed exactly from it, the scaled iterate (a checkpoint);
-    /// it may break to stop the solve early.
+    /// where the solve can be resumed from it, the scaled iterate (a checkpoint); it may
+    /// break to stop the solve early.
     pub fn solve(
         &mut self,
         body_acceleration: Vector<D>,
@@ -372,7 +372,7 @@ impl<const D: usize> StokesSystem<D> {
         method: Method,
         stop: Stop,
         axis: usize,
-        mut on_progress: impl FnMut(&Progress, Option<&[Real]>) -> ControlFlow<()>,
+        mut on_progress: impl FnMut(&Progress, Option<RestartPoint>) -> ControlFlow<()>,
     ) -> StokesSolution<D> {
         let n = self.unknowns();
         let zeros = vec![0.0; n];
