@@ -192,3 +192,39 @@ fn sigterm_stops_a_lagrangian_run_with_its_state_written() {
     assert!(out_dir.join("state.h5").is_file());
     assert!(!out_dir.join("checkpoint.h5").exists());
 }
+
+/// SIGINT stops a drainage between samples (the solver checks the stop after every step):
+/// exit 130, relperm.json marked interrupted and not converged, the state and CSV written.
+#[test]
+fn sigint_stops_a_drainage_with_its_results_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = common::channel_scene(dir.path(), 6);
+    let out_dir = dir.path().join("drain");
+    let mut child = spawn(&[
+        "relperm",
+        &scene,
+        "-o",
+        s(&out_dir),
+        "--process",
+        "drainage",
+        "--permeability",
+        "1e-10",
+        "--max-steps",
+        "100000000",
+    ]);
+    wait_for(&out_dir, &mut child);
+    std::thread::sleep(Duration::from_millis(500));
+    signal(&child, "INT");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(
+        !err.contains("--max-steps"),
+        "no step-cap warning on a stop: {err}"
+    );
+    let j: Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("relperm.json")).unwrap()).unwrap();
+    assert_eq!(j["interrupted"], true, "{j}");
+    assert_eq!(j["converged"], false, "{j}");
+    assert!(out_dir.join("state.h5").is_file() && out_dir.join("relperm.csv").is_file());
+}

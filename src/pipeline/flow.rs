@@ -414,6 +414,9 @@ fn run_axis<const D: usize>(
     let start = Instant::now();
     let mut solver = FlowSolver::new(scene, params.clone())
         .map_err(|e| NumericsFailure(format!("setting up the flow: {e}")))?;
+    if let Some(flag) = interrupt::flag() {
+        solver.cancel_on(flag);
+    }
     let mut last_good = Snapshot::of(&solver);
     let mut last_print = Instant::now();
     let mut history: Vec<Sample> = Vec::new();

@@ -65,6 +65,12 @@ pub fn install() {
     });
 }
 
+/// A flag that is set when a stop signal arrives (`None` before [`install`]), for loops
+/// that poll more often than they report.
+pub fn flag() -> Option<Arc<AtomicBool>> {
+    Some(FLAGS.get()?.as_ref()?.any.clone())
+}
+
 /// The stop signal received so far, if any.
 pub fn requested() -> Option<Signal> {
     let flags = FLAGS.get()?.as_ref()?;

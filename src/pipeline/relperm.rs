@@ -326,6 +326,9 @@ fn single_phase_permeability<const D: usize>(
     info!("measuring the single-phase permeability (give --permeability to skip)");
     let mut solver = FlowSolver::new(scene, params.clone())
         .map_err(|e| NumericsFailure(format!("setting up the single-phase flow: {e}")))?;
+    if let Some(flag) = interrupt::flag() {
+        solver.cancel_on(flag);
+    }
     let outcome = solver
         .run_to_steady(&ctl, |_, _| keep_going())
         .map_err(|e| NumericsFailure(format!("single-phase flow went unstable: {e}")))?;
@@ -405,6 +408,9 @@ fn displacement<const D: usize>(
     );
     let mut solver = FlowSolver::with_phases(scene, params, displacement_phases(scene))
         .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
+    if let Some(flag) = interrupt::flag() {
+        solver.cancel_on(flag);
+    }
     let mut frames = s.vtk.then(|| VtuSeries::new(&s.output));
     let mut last_good = Snapshot::of(&solver);
     let mut last_print = Instant::now();
@@ -480,7 +486,7 @@ fn displacement<const D: usize>(
     for w in &warnings {
         warn!("{w}");
     }
-    if !outcome.converged {
+    if !outcome.converged && !outcome.interrupted {
         warn!(
             "the saturation was still changing at --max-steps {}",
             s.max_steps
@@ -569,6 +575,9 @@ fn steady_state<const D: usize>(
         let phases = wetting_first_phases(scene, sw);
         let mut solver = FlowSolver::with_phases(scene, params.clone(), phases)
             .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
+        if let Some(flag) = interrupt::flag() {
+            solver.cancel_on(flag);
+        }
         let mut last_good = Snapshot::of(&solver);
         let out = match run_steady_state(&mut solver, &ctl, |sv, _| {
             last_good = Snapshot::of(sv);

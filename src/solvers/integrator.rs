@@ -27,6 +27,8 @@ use crate::scene::Scene;
 use crate::solvers::model::{Model, ModelSetup, SinglePhase, TwoPhase};
 use crate::solvers::params::{DensityMethod, FlowParams, TwoPhaseParams};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Why a step could not be taken.
@@ -120,6 +122,9 @@ pub struct FlowSolver<const D: usize, M = SinglePhase> {
     /// Fluid positions at the last neighbour build: the lists hold until some particle has
     /// moved half the skin from its place there.
     built_at: Vec<Vector<D>>,
+    /// Set by the caller to end [`FlowSolver::advance_capped`] after the step under way (a
+    /// stop request from outside the numerics).
+    cancel: Option<Arc<AtomicBool>>,
     pub time: Real,
     pub steps: usize,
     pub neighbor_builds: usize,
@@ -186,6 +191,7 @@ impl<const D: usize, M: Model<D>> FlowSolver<D, M> {
             background,
         };
         let mut solver = Self {
+            cancel: None,
             model,
             kernel,
             domain: scene.domain,
@@ -515,12 +521,24 @@ impl<const D: usize, M: Model<D>> FlowSolver<D, M> {
         max_steps: usize,
         mut after_step: impl FnMut(&mut Self),
     ) -> Result<(), Instability> {
-        while self.time < t_end * (1.0 - 1e-12) && self.steps < max_steps {
+        while self.time < t_end * (1.0 - 1e-12) && self.steps < max_steps && !self.cancelled() {
             let dt = self.stable_dt().min(t_end - self.time);
             self.step(dt)?;
             after_step(self);
         }
         Ok(())
+    }
+
+    /// Let `flag` end [`FlowSolver::advance_capped`] early: once it is set, no further step
+    /// is taken (the run's sampler then takes its sample and sees the stop).
+    pub fn cancel_on(&mut self, flag: Arc<AtomicBool>) {
+        self.cancel = Some(flag);
+    }
+
+    fn cancelled(&self) -> bool {
+        self.cancel
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
     }
 
     /// Superficial (Darcy) velocity: `sum_fluid V_i v_i` over the domain volume (m/s), with

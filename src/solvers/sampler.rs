@@ -79,6 +79,8 @@ pub fn run_windowed<const D: usize, M: Model<D>, P: Protocol<D, M>>(
     let mut stop = on_sample(s, &first);
     let mut samples = vec![first];
     loop {
+        // A stop ends the run at its last sample, before any steady test on it (the sample
+        // may close a shortened interval).
         if stop.is_break() {
             return Ok(Sampled {
                 converged: false,
@@ -91,13 +93,15 @@ pub fn run_windowed<const D: usize, M: Model<D>, P: Protocol<D, M>>(
         let sample = protocol.sample(s);
         stop = on_sample(s, &sample);
         samples.push(sample);
-        let steady = protocol.is_steady(&samples, window.samples);
-        if steady || s.steps >= max_steps {
-            return Ok(Sampled {
-                converged: steady,
-                interrupted: false,
-                samples,
-            });
+        if stop.is_continue() {
+            let steady = protocol.is_steady(&samples, window.samples);
+            if steady || s.steps >= max_steps {
+                return Ok(Sampled {
+                    converged: steady,
+                    interrupted: false,
+                    samples,
+                });
+            }
         }
     }
 }

@@ -107,3 +107,40 @@ pub fn mesh_periodic_image(image: &std::path::Path, scene: &std::path::Path) {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// A 2D channel with a grain in the middle: 60 x 24 px, 2 px walls, mesh with `buffer` layers.
+pub fn channel_scene(dir: &std::path::Path, buffer: usize) -> String {
+    let (w, h) = (60usize, 24usize);
+    let mut px = vec![0u16; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let wall = y < 2 || y >= h - 2;
+            let grain = ((x as f64 - 30.0).powi(2) + (y as f64 - 12.0).powi(2)).sqrt() < 5.0;
+            if wall || grain {
+                px[y * w + x] = 255;
+            }
+        }
+    }
+    let png = dir.join("channel.png");
+    let img = porekit::io::image::RawImage {
+        dims: vec![w, h],
+        data: px,
+        bits: 8,
+    };
+    porekit::io::image::write_png(&png, &img).unwrap();
+    let out = dir.join(format!("scene{buffer}.h5"));
+    let b = buffer.to_string();
+    let o = porekit(&[
+        "mesh",
+        "--image",
+        png.to_str().unwrap(),
+        "--voxel-size",
+        "1e-5",
+        "--buffer",
+        &b,
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out.to_str().unwrap().to_string()
+}
