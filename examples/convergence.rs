@@ -19,7 +19,7 @@
 mod arrays;
 use arrays::array_image;
 use porekit::io::image::{write_png, write_tiff_stack};
-use porekit::io::plot::{write_plot, Plot, Series, Style};
+use porekit::io::plot::{write_figure, Axis, Figure, Panel, Series, Style};
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::seeding::SlitScene;
 use porekit::solvers::integrator::FlowSolver;
@@ -291,9 +291,8 @@ fn csv(rows: &[Row]) -> String {
     s
 }
 
-/// Decades `[lo, hi]` (powers of ten) covering the positive values.
-/// |error| (%) against wall seconds on log10 axes, one line with markers per case.
-fn plot(rows: &[Row]) -> Plot {
+/// |error| (%) against wall seconds on log axes, one line with markers per case.
+fn plot(rows: &[Row]) -> Figure {
     let mut cases: Vec<&str> = Vec::new();
     for r in rows {
         if !cases.contains(&r.case) {
@@ -301,26 +300,27 @@ fn plot(rows: &[Row]) -> Plot {
         }
     }
     // |error| of exactly zero cannot sit on a log axis: floor it far below the others.
-    let point = |r: &Row| {
-        (
-            r.wall.max(1e-6).log10(),
-            r.error_pct().abs().max(1e-6).log10(),
-        )
+    let point = |r: &Row| (r.wall.max(1e-6), r.error_pct().abs().max(1e-6));
+    let log_axis = |label: &str| Axis {
+        label: label.into(),
+        range: None,
+        log: true,
     };
-    Plot {
+    Figure {
         title: "porekit: error against reference vs run time".into(),
-        x_label: "log10 wall time (s)".into(),
-        y_label: "log10 |error| (%)".into(),
-        x_range: None,
-        y_range: None,
-        series: cases
-            .iter()
-            .map(|case| Series {
-                label: legend_name(case).into(),
-                points: rows.iter().filter(|r| r.case == *case).map(point).collect(),
-                style: Style::LineMarkers,
-            })
-            .collect(),
+        panels: vec![Panel {
+            x: log_axis("wall time (s)"),
+            y: log_axis("|error| (%)"),
+            series: cases
+                .iter()
+                .map(|case| Series {
+                    label: legend_name(case).into(),
+                    points: rows.iter().filter(|r| r.case == *case).map(point).collect(),
+                    style: Style::LineMarkers,
+                })
+                .collect(),
+            ..Panel::default()
+        }],
     }
 }
 
@@ -374,6 +374,6 @@ fn main() {
         }
     }
     std::fs::write(out.join("convergence.csv"), csv(&rows)).unwrap();
-    write_plot(&plot(&rows), &out.join("convergence")).unwrap();
+    write_figure(&plot(&rows), &out.join("convergence")).unwrap();
     print!("{}", markdown(&rows));
 }

@@ -159,6 +159,15 @@ fn default_run_is_steady_and_reports_its_residual() {
         "{history}"
     );
     assert!(out.join("state.h5").exists());
+    let plot = std::fs::read_to_string(out.join("convergence.svg")).unwrap();
+    for text in ["relative residual", "tolerance 1e-8"] {
+        assert!(plot.contains(text), "convergence.svg lacks {text}");
+    }
+    // The k panel is there when the history has a permeability column filled.
+    let has_k = history.lines().skip(1).any(|l| !l.ends_with(','));
+    assert_eq!(plot.contains("permeability k (m^2)"), has_k);
+    assert!(!plot.contains("not converged"));
+    assert!(out.join("convergence.png").is_file());
 }
 
 /// A Lagrangian run: flow.json with the permeability in m^2 and mD, the step scheme it chose
@@ -186,4 +195,7 @@ fn lagrangian_run_reports_permeability_and_its_step_scheme() {
     assert!((md * 9.869233e-16 / k - 1.0).abs() < 1e-6, "mD {md} vs {k}");
     assert_eq!(j["solver"], "lagrangian", "{j:#}");
     assert!(out.join("history.csv").exists());
+    let plot = std::fs::read_to_string(out.join("convergence.svg")).unwrap();
+    assert!(plot.contains("Lagrangian flow along") && plot.contains("step"));
+    assert!(out.join("convergence.png").is_file());
 }

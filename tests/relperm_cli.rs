@@ -148,6 +148,13 @@ fn drainage_writes_results_plots_and_series() {
         .read_scalar()
         .unwrap();
     assert_eq!(sigma, 0.03);
+    // A marker per sample and curve, the pre-flow sample (the first row) left out; the
+    // title says the run did not converge.
+    let kr_svg = std::fs::read_to_string(out.join("kr.svg")).unwrap();
+    assert_eq!(kr_svg.matches("<circle").count(), 2 * kr.len(), "{kr_svg}");
+    assert!(kr_svg.contains("relative permeability (drainage): not converged"));
+    let recovery_svg = std::fs::read_to_string(out.join("recovery.svg")).unwrap();
+    assert!(recovery_svg.contains("pore volumes injected (PVI)"));
 }
 
 #[test]

@@ -13,11 +13,10 @@ pub fn relative_permeability(flux: [Real; 2], fluids: &[Fluid; 2], g: Real, k: R
     [0, 1].map(|a| fluids[a].viscosity * flux[a] / (fluids[a].density * g * k))
 }
 
-/// Phase-0 saturations where the two relative permeabilities are equal along `points`
-/// (`(saturation_0, kr)`, in time order for a displacement, in saturation order for steady
-/// state): at each sign change of `kr_0 - kr_1`, interpolated linearly between the two points
-/// around it.
-pub fn kr_crossings(points: impl IntoIterator<Item = (Real, [Real; 2])>) -> Vec<Real> {
+/// Where the two relative permeabilities are equal along `points` (`(saturation_0, kr)`, in
+/// time order for a displacement, in saturation order for steady state): `(saturation_0, kr)`
+/// at each sign change of `kr_0 - kr_1`, interpolated linearly between the two points around it.
+pub fn kr_crossings(points: impl IntoIterator<Item = (Real, [Real; 2])>) -> Vec<(Real, Real)> {
     let points: Vec<_> = points.into_iter().collect();
     points
         .windows(2)
@@ -26,7 +25,7 @@ pub fn kr_crossings(points: impl IntoIterator<Item = (Real, [Real; 2])>) -> Vec<
             let (a, b) = (kr_a[0] - kr_a[1], kr_b[0] - kr_b[1]);
             (a * b < 0.0).then(|| {
                 let f = a / (a - b);
-                s_a + f * (s_b - s_a)
+                (s_a + f * (s_b - s_a), kr_a[0] + f * (kr_b[0] - kr_a[0]))
             })
         })
         .collect()
@@ -49,6 +48,8 @@ pub struct KrCrossing {
     /// The invading phase's saturation there (displacements; the drainage/imbibition paper
     /// draws its curves against the displacing fluid's saturation).
     pub saturation_invading: Option<Real>,
+    /// The relative permeability of both phases there.
+    pub kr: Real,
     /// How many crossings there were (a noisy history crosses more than once).
     pub crossings: usize,
 }
@@ -56,11 +57,12 @@ pub struct KrCrossing {
 impl KrCrossing {
     /// From the phase-0 saturations of every crossing ([`kr_crossings`]), which phase wets,
     /// and whether phase 0 invaded; `None` when the curves do not cross.
-    pub fn last(crossings: &[Real], wet: u8, displacement: bool) -> Option<Self> {
-        let &s0 = crossings.last()?;
+    pub fn last(crossings: &[(Real, Real)], wet: u8, displacement: bool) -> Option<Self> {
+        let &(s0, kr) = crossings.last()?;
         Some(Self {
             saturation_wetting: wetting_saturation(s0, wet),
             saturation_invading: displacement.then_some(s0),
+            kr,
             crossings: crossings.len(),
         })
     }
@@ -70,6 +72,32 @@ impl KrCrossing {
 /// saturation `S_r = 1 - saturation_0` (phase 0 invades).
 pub fn recovery_factor(initial_resident: Real, saturation_0: Real) -> Real {
     (initial_resident - (1.0 - saturation_0)) / initial_resident.max(1e-12)
+}
+
+/// Pore volumes injected at each sample of a displacement: `PVI(t) = A / V_p * ∫_0^t U dt`,
+/// with `U` the total superficial velocity over the section (m/s; in incompressible flow the
+/// injection rate per area), `A = volume / length` its cross-section and `V_p` its pore volume
+/// (m^D), integrated by the trapezoidal rule over `samples` (`(time s, U m/s)`, time order).
+/// The first sample is at `PVI = 0`.
+pub fn pore_volumes_injected(
+    samples: impl IntoIterator<Item = (Real, Real)>,
+    section_length: Real,
+    section_volume: Real,
+    pore_volume: Real,
+) -> Vec<Real> {
+    let per_flux_time = section_volume / section_length / pore_volume.max(Real::MIN_POSITIVE);
+    let mut injected = 0.0;
+    let mut last: Option<(Real, Real)> = None;
+    samples
+        .into_iter()
+        .map(|(t, u)| {
+            if let Some((t0, u0)) = last {
+                injected += 0.5 * (u0 + u) * (t - t0) * per_flux_time;
+            }
+            last = Some((t, u));
+            injected
+        })
+        .collect()
 }
 
 /// Whether `kr` of phase `a` lies outside [0, 1] beyond what viscous coupling explains: a
@@ -115,7 +143,8 @@ mod tests {
 
     #[test]
     fn crossing_interpolates_between_the_points_around_it() {
-        // kr_0 - kr_1 goes -0.3 -> +0.1 between S_0 = 0.2 and 0.4: equal at 0.35.
+        // kr_0 - kr_1 goes -0.3 -> +0.1 between S_0 = 0.2 and 0.4: equal at 0.35, where
+        // kr_0 = 0.1 + 0.75 * 0.2.
         let s = [
             (0.0, [0.0, 0.0]),
             (0.2, [0.1, 0.4]),
@@ -124,9 +153,27 @@ mod tests {
         ];
         let c = kr_crossings(s);
         assert_eq!(c.len(), 1, "{c:?}");
-        assert!((c[0] - 0.35).abs() < 1e-12, "{c:?}");
+        assert!((c[0].0 - 0.35).abs() < 1e-12, "{c:?}");
+        assert!((c[0].1 - 0.25).abs() < 1e-12, "{c:?}");
         // Touching zero (the empty first point) is not a crossing; no change of sign, none.
         assert!(kr_crossings(s[..2].iter().copied()).is_empty());
+    }
+
+    /// A constant total flux `U` over a 2 x 1 section of porosity 0.25 injects
+    /// `U t A / V_p = U t / (0.25 * 2)` pore volumes; a linear ramp integrates exactly.
+    #[test]
+    fn pore_volumes_injected_integrates_the_total_flux() {
+        let (length, volume, pore) = (2.0, 2.0, 0.5);
+        let steady =
+            pore_volumes_injected([(0.0, 0.1), (1.0, 0.1), (3.0, 0.1)], length, volume, pore);
+        let want = [0.0, 0.1 / 0.5, 0.3 / 0.5];
+        for (g, w) in steady.iter().zip(want) {
+            assert!((g - w).abs() < 1e-12, "{steady:?}");
+        }
+        let ramp =
+            pore_volumes_injected([(0.0, 0.0), (1.0, 1.0), (2.0, 2.0)], length, volume, pore);
+        assert!((ramp[2] - 2.0 / 0.5).abs() < 1e-12, "{ramp:?}");
+        assert!(pore_volumes_injected([], length, volume, pore).is_empty());
     }
 
     #[test]
@@ -145,14 +192,15 @@ mod tests {
     /// (drainage, `wet = 1`), equal when the wetting phase does (imbibition).
     #[test]
     fn crossing_is_reported_on_both_saturations() {
-        let drainage = KrCrossing::last(&[0.3, 0.42], 1, true).unwrap();
+        let drainage = KrCrossing::last(&[(0.3, 0.2), (0.42, 0.3)], 1, true).unwrap();
         assert_eq!(drainage.crossings, 2, "{drainage:?}");
         assert!((drainage.saturation_invading.unwrap() - 0.42).abs() < 1e-15);
+        assert_eq!(drainage.kr, 0.3);
         assert!((drainage.saturation_wetting - 0.58).abs() < 1e-15);
-        let imbibition = KrCrossing::last(&[0.42], 0, true).unwrap();
+        let imbibition = KrCrossing::last(&[(0.42, 0.3)], 0, true).unwrap();
         assert_eq!(imbibition.saturation_wetting, 0.42);
         assert_eq!(imbibition.saturation_invading, Some(0.42));
-        let steady = KrCrossing::last(&[0.42], 0, false).unwrap();
+        let steady = KrCrossing::last(&[(0.42, 0.3)], 0, false).unwrap();
         assert_eq!(steady.saturation_wetting, 0.42);
         assert_eq!(steady.saturation_invading, None);
         assert_eq!(KrCrossing::last(&[], 1, true), None);

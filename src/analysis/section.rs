@@ -70,6 +70,16 @@ impl Section {
         sum * particle_volume / self.volume
     }
 
+    /// Pore volume of the section (m^D): the fluid particles at `positions` inside it, each
+    /// of volume `particle_volume` (m^D).
+    pub fn pore_volume<const D: usize>(
+        &self,
+        positions: &[Vector<D>],
+        particle_volume: Real,
+    ) -> Real {
+        positions.iter().filter(|x| self.contains(x)).count() as Real * particle_volume
+    }
+
     /// Fraction of the fluid particles at `positions` in the section that are of `phase`.
     pub fn saturation<const D: usize>(
         &self,

@@ -77,6 +77,10 @@ pub struct RelpermArgs {
     /// Displacements with --vtk: a frame every N samples (N >= 1); default 20.
     #[arg(long)]
     pub frame_every: Option<usize>,
+    /// Draw kr on a log axis (whole decades) in kr.svg/kr.png instead of linear 0-1.
+    #[arg(long)]
+    #[serde(default)]
+    pub kr_log: bool,
 }
 
 impl RelpermArgs {
@@ -178,6 +182,7 @@ impl RelpermArgs {
             pair_cutoff,
             vtk: a.vtk,
             frame_every,
+            kr_log: a.kr_log,
         })
     }
 }

@@ -1,25 +1,33 @@
-//! Line plots of result curves (relative permeability against saturation, recovery against
-//! time) as SVG and PNG, without a plotting dependency.
+//! Figures of result curves (relative permeability, recovery, convergence histories) as SVG
+//! and PNG, drawn with `plotters`.
 //!
-//! A [`Plot`] is laid out once into shapes in pixel coordinates (a `Scene`); the SVG writer
-//! prints those shapes and the PNG writer rasterises them, so both files show the same
-//! layout. PNG text uses a built-in 5×7 bitmap font; the SVG uses a monospace font of the same
-//! advance (12 px) and cap height (about 14 px), so text measurements hold for both.
+//! Pipelines describe a [`Figure`] (panels of series on linear or log axes, with marks such as
+//! a tolerance line or an end point) and this module renders it; the numerics never see a
+//! file format. Text uses DejaVu Sans, bundled in the binary (`assets/fonts/`, licence beside
+//! it), so PNG output does not depend on the fonts of the machine; the SVG names the generic
+//! family `sans-serif`, which every viewer has.
 
+use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::Once;
 
-use ::image::{ImageFormat, Rgb, RgbImage};
+use ::image::{ImageFormat, RgbImage};
+use plotters::coord::combinators::LogCoord;
+use plotters::coord::ranged1d::{AsRangedCoord, Ranged, ValueFormatter};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::{write_bytes_atomic, xml_escape, IoError};
+use super::{write_bytes_atomic, IoError};
 
-/// One curve of a [`Plot`]. Points with a non-finite coordinate are skipped.
+/// One curve of a [`Panel`]. Points with a non-finite coordinate, a non-positive one on a log
+/// axis, or one outside a fixed axis range are left out.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Series {
     /// Legend text; a series with an empty label is left out of the legend.
     pub label: String,
     /// Data points `(x, y)`, drawn in this order.
     pub points: Vec<(f64, f64)>,
-    /// How the points are drawn.
     pub style: Style,
 }
 
@@ -28,56 +36,111 @@ pub struct Series {
 pub enum Style {
     /// A line through the points.
     Line,
-    /// A dot at each point.
+    /// A marker at each point.
     Markers,
-    /// A line through the points and a dot at each.
+    /// A line through the points and a marker at each.
     LineMarkers,
 }
 
-impl Style {
-    fn has_line(self) -> bool {
-        matches!(self, Style::Line | Style::LineMarkers)
-    }
-
-    fn has_markers(self) -> bool {
-        matches!(self, Style::Markers | Style::LineMarkers)
-    }
-}
-
-/// A 640×480 line plot: axes with ticks, labels, a title and a legend.
+/// One axis of a [`Panel`].
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Plot {
-    pub title: String,
-    pub x_label: String,
-    pub y_label: String,
-    /// Axis range `(min, max)`; `None` fits the data with a 5 % margin.
-    pub x_range: Option<(f64, f64)>,
-    /// Axis range `(min, max)`; `None` fits the data with a 5 % margin.
-    pub y_range: Option<(f64, f64)>,
-    /// Curves, coloured in order from a fixed palette.
+pub struct Axis {
+    pub label: String,
+    /// `(min, max)`; `None` fits the data (5 % margin; whole decades on a log axis).
+    pub range: Option<(f64, f64)>,
+    /// Logarithmic (base 10) scale.
+    pub log: bool,
+}
+
+/// An annotation in data coordinates, drawn dashed in grey with its label.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Mark {
+    /// A vertical line across the panel at `x`.
+    Vertical { x: f64, label: String },
+    /// A horizontal line across the panel at `y`.
+    Horizontal { y: f64, label: String },
+    /// A ring around the point `at`.
+    Point { at: (f64, f64), label: String },
+}
+
+/// Where a panel's legend sits.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Corner {
+    #[default]
+    UpperRight,
+    UpperMiddle,
+    UpperLeft,
+    LowerRight,
+    LowerLeft,
+}
+
+/// One set of axes with its series and marks.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Panel {
+    pub x: Axis,
+    pub y: Axis,
+    /// Coloured in order from a fixed palette.
     pub series: Vec<Series>,
+    pub marks: Vec<Mark>,
+    pub legend: Corner,
 }
 
-impl Plot {
-    /// The plot as a standalone SVG 1.1 document, 640×480.
-    pub fn to_svg(&self) -> String {
-        svg(&layout(self))
+/// A titled figure of panels stacked top to bottom, [`WIDTH`] px wide and
+/// [`PANEL_HEIGHT`] px tall per panel.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Figure {
+    pub title: String,
+    pub panels: Vec<Panel>,
+}
+
+/// Figure width (px).
+pub const WIDTH: u32 = 800;
+/// Height of one panel (px); the title shares the first panel's height.
+pub const PANEL_HEIGHT: u32 = 560;
+
+impl Figure {
+    /// Figure size in pixels `(width, height)`.
+    pub fn size(&self) -> (u32, u32) {
+        (WIDTH, PANEL_HEIGHT * self.panels.len().max(1) as u32)
     }
 
-    /// The plot as a 640×480 RGB PNG file, with the same layout as [`Plot::to_svg`].
-    pub fn to_png_bytes(&self) -> Vec<u8> {
+    /// The figure as a standalone SVG document.
+    pub fn to_svg(&self) -> Result<String, String> {
+        let mut text = String::new();
+        {
+            let root = SVGBackend::with_string(&mut text, self.size()).into_drawing_area();
+            draw(self, &root).map_err(|e| e.to_string())?;
+            root.present().map_err(|e| e.to_string())?;
+        }
+        Ok(text)
+    }
+
+    /// The figure as an RGB PNG file, with the same layout as [`Figure::to_svg`].
+    pub fn to_png_bytes(&self) -> Result<Vec<u8>, String> {
+        let (w, h) = self.size();
+        let mut pixels = vec![0u8; (w * h * 3) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
+            draw(self, &root).map_err(|e| e.to_string())?;
+            root.present().map_err(|e| e.to_string())?;
+        }
+        let image = RgbImage::from_raw(w, h, pixels).expect("the buffer is w * h RGB pixels");
         let mut bytes = Vec::new();
-        raster(&layout(self))
+        image
             .write_to(&mut std::io::Cursor::new(&mut bytes), ImageFormat::Png)
-            .expect("PNG encoding into memory cannot fail");
-        bytes
+            .map_err(|e| e.to_string())?;
+        Ok(bytes)
     }
 }
 
-/// Write `plot` to `<stem>.svg` and `<stem>.png`, each atomically.
-pub fn write_plot(plot: &Plot, stem: &Path) -> Result<(), IoError> {
-    write_bytes_atomic(&with_suffix(stem, ".svg"), plot.to_svg().as_bytes())?;
-    write_bytes_atomic(&with_suffix(stem, ".png"), &plot.to_png_bytes())
+/// Write `figure` to `<stem>.svg` and `<stem>.png`, each atomically.
+pub fn write_figure(figure: &Figure, stem: &Path) -> Result<(), IoError> {
+    let svg = with_suffix(stem, ".svg");
+    let text = figure.to_svg().map_err(|e| IoError::write(&svg, e))?;
+    write_bytes_atomic(&svg, text.as_bytes())?;
+    let png = with_suffix(stem, ".png");
+    let bytes = figure.to_png_bytes().map_err(|e| IoError::write(&png, e))?;
+    write_bytes_atomic(&png, &bytes)
 }
 
 /// `stem` with `suffix` appended (not `with_extension`, which would eat a dot in the stem).
@@ -88,1128 +151,506 @@ fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Layout
+// Rendering
 
-type Pt = (f64, f64);
-type Color = [u8; 3];
+/// The bundled font, registered as plotters' `sans-serif` family.
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+const FAMILY: &str = "sans-serif";
 
-const WIDTH: u32 = 640;
-const HEIGHT: u32 = 480;
-/// Series colours (matplotlib's "tab10"), cycled when there are more series.
-const PALETTE: [Color; 8] = [
-    [0x1f, 0x77, 0xb4],
-    [0xd6, 0x27, 0x28],
-    [0x2c, 0xa0, 0x2c],
-    [0xff, 0x7f, 0x0e],
-    [0x94, 0x67, 0xbd],
-    [0x8c, 0x56, 0x4b],
-    [0xe3, 0x77, 0xc2],
-    [0x17, 0xbe, 0xcf],
-];
-const BLACK: Color = [0, 0, 0];
-const WHITE: Color = [255, 255, 255];
-const GRID: Color = [225, 225, 225];
-const LEGEND_EDGE: Color = [160, 160, 160];
-
-/// Bitmap font scale: each font pixel is a 2×2 block.
-const FONT_SCALE: i64 = 2;
-/// Advance of one character, in pixels (5 font pixels and a 1 pixel gap, scaled).
-const CHAR_W: f64 = 12.0;
-/// Height of capitals and digits, in pixels.
-const TEXT_H: f64 = 14.0;
-/// A monospace font at 20 px advances 0.6 em = CHAR_W and has caps of about TEXT_H.
-const SVG_FONT_SIZE: u32 = 20;
-
-/// Centre of the (vertical) y-axis label.
-const Y_LABEL_X: f64 = 16.0;
-const TICK_LEN: f64 = 5.0;
-const GAP: f64 = 4.0;
-const LINE_W: f64 = 2.0;
-const MARKER_R: f64 = 3.5;
-const LEGEND_ROW: f64 = 20.0;
-const LEGEND_SAMPLE: f64 = 30.0;
-const LEGEND_PAD: f64 = 8.0;
-/// Points are mapped no further than this many pixels off the image, so that far outliers
-/// under a fixed range cannot blow up SVG numbers.
-const FAR: f64 = 1e6;
-
-/// An axis tick: its data value and its label.
-#[derive(Clone, Debug, PartialEq)]
-struct Tick {
-    value: f64,
-    label: String,
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        if plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_err() {
+            panic!("the bundled DejaVu Sans does not parse");
+        }
+    });
 }
 
-/// Ticks at the multiples of a "nice" step (1, 2 or 5 × 10^k) inside `lo..=hi`, the step
-/// chosen so that the count is closest to 5 or 6 (the finer step on a tie).
-fn nice_ticks(lo: f64, hi: f64) -> Vec<Tick> {
-    let k0 = (hi - lo).log10().floor() as i32;
-    // Best so far: (distance of the count from 5.5, first multiple, count, mantissa, exponent).
-    let mut best: Option<(f64, i64, i64, i64, i32)> = None;
-    for exp in k0 - 1..=k0 {
-        for mantissa in [1, 2, 5] {
-            let step = mantissa as f64 * 10f64.powi(exp);
-            // The tolerance keeps a range end that is a multiple of the step despite rounding.
-            let first = (lo / step - 1e-9).ceil();
-            let count = (hi / step + 1e-9).floor() - first + 1.0;
-            // A guard against ranges too narrow or too wide for f64 steps.
-            if !(1.0..=1000.0).contains(&count) {
-                continue;
+/// Series colours (matplotlib's "tab10"), cycled when there are more series.
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(0x1f, 0x77, 0xb4),
+    RGBColor(0xd6, 0x27, 0x28),
+    RGBColor(0x2c, 0xa0, 0x2c),
+    RGBColor(0xff, 0x7f, 0x0e),
+    RGBColor(0x94, 0x67, 0xbd),
+    RGBColor(0x8c, 0x56, 0x4b),
+    RGBColor(0xe3, 0x77, 0xc2),
+    RGBColor(0x17, 0xbe, 0xcf),
+];
+const MARK: RGBColor = RGBColor(0x55, 0x55, 0x55);
+const TITLE_PX: u32 = 24;
+const LABEL_PX: u32 = 18;
+const TICK_PX: u32 = 14;
+const MARK_PX: u32 = 14;
+const LINE_W: u32 = 2;
+const MARKER_R: i32 = 4;
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+fn draw<DB: DrawingBackend>(figure: &Figure, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+    register_font();
+    root.fill(&WHITE)?;
+    let body = root.titled(&figure.title, (FAMILY, TITLE_PX))?;
+    let areas = body.split_evenly((figure.panels.len().max(1), 1));
+    for (panel, area) in figure.panels.iter().zip(&areas) {
+        let x = range(
+            &panel.x,
+            panel.series.iter().flat_map(|s| &s.points).map(|p| p.0),
+        );
+        let y = range(
+            &panel.y,
+            panel.series.iter().flat_map(|s| &s.points).map(|p| p.1),
+        );
+        match (panel.x.log, panel.y.log) {
+            (false, false) => draw_panel(area, panel, x, y)?,
+            (false, true) => draw_panel(area, panel, x, log(y))?,
+            (true, false) => draw_panel(area, panel, log(x), y)?,
+            (true, true) => draw_panel(area, panel, log(x), log(y))?,
+        }
+    }
+    Ok(())
+}
+
+/// A log axis over `r`. Its bottom goes a hair lower: plotters finds the first decade tick
+/// by rounding up `log10(start)`, which puts a start of exactly `10^k` (as `decades` gives)
+/// past its own tick.
+fn log(r: Range<f64>) -> LogCoord<f64> {
+    (r.start * (1.0 - 1e-9)..r.end).log_scale().into()
+}
+
+/// The drawn range of `axis`: its own, or fitted to the usable `values`.
+fn range(axis: &Axis, values: impl Iterator<Item = f64>) -> Range<f64> {
+    let (lo, hi) = match axis.range {
+        Some((lo, hi))
+            if lo < hi && lo.is_finite() && hi.is_finite() && (!axis.log || lo > 0.0) =>
+        {
+            (lo, hi)
+        }
+        _ if axis.log => decades(values),
+        _ => fitted(values),
+    };
+    lo..hi
+}
+
+/// Min and max of the finite values with a 5 % margin; a single value gets ±10 % (±1 at 0).
+fn fitted(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if lo > hi {
+        (0.0, 1.0)
+    } else if lo == hi {
+        let d = if lo == 0.0 { 1.0 } else { 0.1 * lo.abs() };
+        (lo - d, hi + d)
+    } else {
+        let m = 0.05 * (hi - lo);
+        (lo - m, hi + m)
+    }
+}
+
+/// The whole decades around the positive finite values; `(1e-3, 1)` when there are none.
+fn decades(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if lo > hi {
+        return (1e-3, 1.0);
+    }
+    let (a, mut b) = (lo.log10().floor(), hi.log10().ceil());
+    if b <= a {
+        b = a + 1.0;
+    }
+    (10f64.powf(a), 10f64.powf(b))
+}
+
+fn draw_panel<DB, X, Y>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    x_spec: X,
+    y_spec: Y,
+) -> DrawResult<DB>
+where
+    DB: DrawingBackend,
+    X: AsRangedCoord<Value = f64>,
+    Y: AsRangedCoord<Value = f64>,
+    X::CoordDescType: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y::CoordDescType: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(48)
+        .y_label_area_size(84)
+        .build_cartesian_2d(x_spec, y_spec)?;
+    chart
+        .configure_mesh()
+        .x_desc(panel.x.label.as_str())
+        .y_desc(panel.y.label.as_str())
+        .axis_desc_style((FAMILY, LABEL_PX))
+        .label_style((FAMILY, TICK_PX))
+        .max_light_lines(0)
+        .bold_line_style(RGBColor(225, 225, 225))
+        .x_labels(8)
+        .y_labels(8)
+        .x_label_formatter(&|v| tick_label(*v))
+        .y_label_formatter(&|v| tick_label(*v))
+        .draw()?;
+    let (xr, yr) = (chart.x_range(), chart.y_range());
+    let inside = |&(x, y): &(f64, f64)| {
+        x.is_finite()
+            && y.is_finite()
+            && (xr.start..=xr.end).contains(&x)
+            && (yr.start..=yr.end).contains(&y)
+    };
+    for (i, series) in panel.series.iter().enumerate() {
+        let color = PALETTE[i % PALETTE.len()];
+        let points: Vec<(f64, f64)> = series.points.iter().copied().filter(inside).collect();
+        let line = matches!(series.style, Style::Line | Style::LineMarkers);
+        let markers = matches!(series.style, Style::Markers | Style::LineMarkers);
+        let path = LineSeries::new(points.iter().copied(), color.stroke_width(LINE_W));
+        // The legend entry belongs to the last element series drawn.
+        let drawn = if markers {
+            if line {
+                chart.draw_series(path)?;
             }
-            let score = (count - 5.5).abs();
-            if best.is_none_or(|b| score < b.0) {
-                best = Some((score, first as i64, count as i64, mantissa, exp));
+            let dots = points
+                .iter()
+                .map(|&p| Circle::new(p, MARKER_R, color.filled()));
+            chart.draw_series(dots)?
+        } else {
+            chart.draw_series(path)?
+        };
+        if !series.label.is_empty() {
+            let label = drawn.label(series.label.as_str());
+            if line {
+                label.legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 24, y)], color.stroke_width(LINE_W))
+                });
+            } else {
+                label.legend(move |(x, y)| Circle::new((x + 12, y), MARKER_R, color.filled()));
             }
         }
     }
-    let Some((_, first, count, mantissa, exp)) = best else {
-        return Vec::new();
-    };
-    (first..first + count)
-        .map(|n| Tick {
-            value: decimal(n * mantissa, exp),
-            label: tick_label(n * mantissa, exp),
+    let text = (FAMILY, MARK_PX).into_font().color(&MARK);
+    for mark in &panel.marks {
+        let (line, anchor, label) = match mark {
+            Mark::Vertical { x, label } => {
+                (vec![(*x, yr.start), (*x, yr.end)], (*x, yr.end), label)
+            }
+            Mark::Horizontal { y, label } => {
+                (vec![(xr.start, *y), (xr.end, *y)], (xr.start, *y), label)
+            }
+            Mark::Point { at, label } => (Vec::new(), *at, label),
+        };
+        if !inside(&anchor) {
+            continue;
+        }
+        if line.is_empty() {
+            chart.draw_series(std::iter::once(Circle::new(
+                anchor,
+                MARKER_R + 4,
+                MARK.stroke_width(LINE_W),
+            )))?;
+        } else {
+            chart.draw_series(DashedLineSeries::new(line, 6, 4, MARK.stroke_width(1)))?;
+        }
+        let (offset, h) = match mark {
+            Mark::Vertical { x, .. } if label_left_of(*x, &xr) => ((-4, 4), HPos::Right),
+            Mark::Vertical { .. } => ((4, 4), HPos::Left),
+            Mark::Horizontal { .. } => ((4, -18), HPos::Left),
+            Mark::Point { .. } => ((10, -22), HPos::Left),
+        };
+        let style = text.clone().pos(Pos::new(h, VPos::Top));
+        chart.draw_series(std::iter::once(
+            EmptyElement::at(anchor) + Text::new(label.clone(), offset, style),
+        ))?;
+    }
+    if panel.series.iter().any(|s| !s.label.is_empty()) {
+        chart
+            .configure_series_labels()
+            .position(match panel.legend {
+                Corner::UpperRight => SeriesLabelPosition::UpperRight,
+                Corner::UpperMiddle => SeriesLabelPosition::UpperMiddle,
+                Corner::UpperLeft => SeriesLabelPosition::UpperLeft,
+                Corner::LowerRight => SeriesLabelPosition::LowerRight,
+                Corner::LowerLeft => SeriesLabelPosition::LowerLeft,
+            })
+            .label_font((FAMILY, LABEL_PX))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .draw()?;
+    }
+    Ok(())
+}
+
+/// Whether a vertical mark at `x` is labelled on its left: on the side towards the nearer
+/// edge of the panel (a residual saturation's line has the measurements on its inner side),
+/// unless that leaves less than a quarter of the width for the text.
+fn label_left_of(x: f64, range: &Range<f64>) -> bool {
+    let f = (x - range.start) / (range.end - range.start);
+    if f < 0.5 {
+        f >= 0.25
+    } else {
+        f > 0.75
+    }
+}
+
+/// A tick label: plain decimals for 1e-3 <= |v| < 1e5, else `1e-4` / `2.5e6`.
+fn tick_label(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if (1e-3..1e5).contains(&a) {
+        let text = format!("{v:.6}");
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        let text = format!("{v:.2e}");
+        let (m, e) = text.split_once('e').expect("{:e} has an exponent");
+        format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+    }
+}
+
+/// The contents of an SVG's `<text>` elements, as written (XML-escaped), in order.
+#[cfg(test)]
+pub(crate) fn svg_texts(svg: &str) -> Vec<&str> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let (_, rest) = t.split_once('>')?;
+            Some(rest.split_once("</text>")?.0.trim())
         })
         .collect()
 }
 
-/// `int × 10^exp` as the nearest f64 (dividing by an exact power of ten rounds once).
-fn decimal(int: i64, exp: i32) -> f64 {
-    if exp >= 0 {
-        int as f64 * 10f64.powi(exp)
-    } else {
-        int as f64 / 10f64.powi(-exp)
-    }
-}
-
-/// The label of tick `int × 10^exp`: fixed-point with as many decimals as the step needs, or
-/// scientific (`2.5e-6`) for very small or large steps, built from the integer so it is exact.
-fn tick_label(int: i64, exp: i32) -> String {
-    if (-4..=4).contains(&exp) {
-        let decimals = (-exp).max(0) as usize;
-        // Adding 0.0 turns -0.0 into 0.0.
-        return format!("{:.*}", decimals, decimal(int, exp) + 0.0);
-    }
-    if int == 0 {
-        return "0".to_string();
-    }
-    let digits = int.unsigned_abs().to_string();
-    let power = exp + digits.len() as i32 - 1;
-    let (lead, rest) = digits.trim_end_matches('0').split_at(1);
-    let sign = if int < 0 { "-" } else { "" };
-    let dot = if rest.is_empty() { "" } else { "." };
-    format!("{sign}{lead}{dot}{rest}e{power}")
-}
-
-/// An axis range that can be drawn: finite, ordered and of non-zero width. A single value (one
-/// point, a constant series) gets a range around it; anything non-finite gets 0..1.
-fn usable_range(a: f64, b: f64) -> (f64, f64) {
-    let (lo, hi) = (a.min(b), a.max(b));
-    if !(a.is_finite() && b.is_finite() && (hi - lo).is_finite()) {
-        return (0.0, 1.0);
-    }
-    // Narrower than this, tick values could not be told apart in f64.
-    if hi - lo > 1e-9 * lo.abs().max(hi.abs()) {
-        return (lo, hi);
-    }
-    let mid = 0.5 * (lo + hi);
-    let half = if mid == 0.0 { 1.0 } else { 0.1 * mid.abs() };
-    (mid - half, mid + half)
-}
-
-/// The range of `values` widened by 5 % on each side, so that no point sits on the frame.
-fn fitted_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-        (lo.min(v), hi.max(v))
-    });
-    let (lo, hi) = usable_range(lo, hi);
-    let margin = 0.05 * (hi - lo);
-    (lo - margin, hi + margin)
-}
-
-/// One axis: its data range and ticks.
-struct Axis {
-    lo: f64,
-    hi: f64,
-    ticks: Vec<Tick>,
-}
-
-impl Axis {
-    fn new(range: Option<(f64, f64)>, values: impl Iterator<Item = f64>) -> Axis {
-        let (lo, hi) = match range {
-            Some((a, b)) => usable_range(a, b),
-            None => fitted_range(values),
-        };
-        Axis {
-            lo,
-            hi,
-            ticks: nice_ticks(lo, hi),
-        }
-    }
-
-    /// Position of `v` along the axis, 0 at `lo` and 1 at `hi`.
-    fn frac(&self, v: f64) -> f64 {
-        (v - self.lo) / (self.hi - self.lo)
-    }
-}
-
-/// The points of a series with both coordinates finite.
-fn finite(points: &[Pt]) -> impl Iterator<Item = Pt> + '_ {
-    points
-        .iter()
-        .copied()
-        .filter(|(x, y)| x.is_finite() && y.is_finite())
-}
-
-/// A rectangle in pixel coordinates (y down).
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Area {
-    left: f64,
-    top: f64,
-    right: f64,
-    bottom: f64,
-}
-
-impl Area {
-    const IMAGE: Area = Area {
-        left: 0.0,
-        top: 0.0,
-        right: WIDTH as f64,
-        bottom: HEIGHT as f64,
-    };
-
-    fn grow(self, d: f64) -> Area {
-        Area {
-            left: self.left - d,
-            top: self.top - d,
-            right: self.right + d,
-            bottom: self.bottom + d,
-        }
-    }
-
-    fn contains(self, (x, y): Pt) -> bool {
-        (self.left..=self.right).contains(&x) && (self.top..=self.bottom).contains(&y)
-    }
-
-    /// Pixel position of data point `p` in this plot area.
-    fn to_px(self, p: Pt, x: &Axis, y: &Axis) -> Pt {
-        let px = self.left + x.frac(p.0) * (self.right - self.left);
-        let py = self.bottom - y.frac(p.1) * (self.bottom - self.top);
-        (px.clamp(-FAR, FAR), py.clamp(-FAR, FAR))
-    }
-}
-
-/// The pixel centre nearest to `v`, where a 1 px line is sharp.
-fn snap(v: f64) -> f64 {
-    (v - 0.5).round() + 0.5
-}
-
-fn text_width(text: &str) -> f64 {
-    text.chars().count() as f64 * CHAR_W
-}
-
-/// Where a text's anchor point lies along it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Anchor {
-    Start,
-    Middle,
-    End,
-}
-
-/// A drawing primitive in pixel coordinates.
-#[derive(Clone, Debug, PartialEq)]
-enum Shape {
-    Line {
-        a: Pt,
-        b: Pt,
-        width: f64,
-        color: Color,
-    },
-    Polyline {
-        points: Vec<Pt>,
-        width: f64,
-        color: Color,
-    },
-    Dot {
-        centre: Pt,
-        radius: f64,
-        color: Color,
-    },
-    Rect {
-        area: Area,
-        fill: Option<Color>,
-        stroke: Color,
-    },
-    /// Black text; `at` is the anchor along the text and the middle of its cap height across
-    /// it. Vertical text reads upwards.
-    Text {
-        at: Pt,
-        text: String,
-        anchor: Anchor,
-        vertical: bool,
-    },
-}
-
-fn line(a: Pt, b: Pt, color: Color) -> Shape {
-    Shape::Line {
-        a,
-        b,
-        width: 1.0,
-        color,
-    }
-}
-
-fn text(at: Pt, text: &str, anchor: Anchor) -> Shape {
-    Shape::Text {
-        at,
-        text: text.to_string(),
-        anchor,
-        vertical: false,
-    }
-}
-
-/// A laid-out plot: shapes drawn in order `below` (grid), `data` (clipped to `area`), `above`
-/// (frame, ticks, text, legend: on top of the data).
-struct Scene {
-    area: Area,
-    below: Vec<Shape>,
-    data: Vec<Shape>,
-    above: Vec<Shape>,
-}
-
-fn layout(plot: &Plot) -> Scene {
-    let all_points = || plot.series.iter().flat_map(|s| finite(&s.points));
-    let x = Axis::new(plot.x_range, all_points().map(|p| p.0));
-    let y = Axis::new(plot.y_range, all_points().map(|p| p.1));
-    let mut scene = Scene {
-        area: plot_area(&x, &y),
-        below: Vec::new(),
-        data: Vec::new(),
-        above: Vec::new(),
-    };
-    scene.axes(plot, &x, &y);
-    for (i, series) in plot.series.iter().enumerate() {
-        scene.series(series, PALETTE[i % PALETTE.len()], &x, &y);
-    }
-    scene.legend(plot);
-    scene
-}
-
-/// The plot area: the left margin fits the y label and the widest y tick label, the right
-/// margin half the last x tick label (which is centred on its tick).
-fn plot_area(x: &Axis, y: &Axis) -> Area {
-    let widest_y = y
-        .ticks
-        .iter()
-        .map(|t| text_width(&t.label))
-        .fold(0.0, f64::max);
-    let last_x = x.ticks.last().map_or(0.0, |t| text_width(&t.label));
-    Area {
-        // y label, a space, the tick labels, their gap and the ticks.
-        left: snap(Y_LABEL_X + TEXT_H / 2.0 + 2.0 * GAP + widest_y + GAP + TICK_LEN),
-        top: 40.5,
-        right: snap(WIDTH as f64 - (last_x / 2.0 + GAP).max(20.0)),
-        bottom: snap(HEIGHT as f64 - 60.0),
-    }
-}
-
-impl Scene {
-    /// Grid, frame, ticks, tick labels, axis labels and title.
-    fn axes(&mut self, plot: &Plot, x: &Axis, y: &Axis) {
-        let a = self.area;
-        for t in &x.ticks {
-            let px = snap(a.left + x.frac(t.value) * (a.right - a.left));
-            self.below.push(line((px, a.top), (px, a.bottom), GRID));
-            let below_axis = a.bottom + TICK_LEN;
-            self.above
-                .push(line((px, a.bottom), (px, below_axis), BLACK));
-            let label_y = below_axis + GAP + TEXT_H / 2.0;
-            self.above
-                .push(text((px, label_y), &t.label, Anchor::Middle));
-        }
-        for t in &y.ticks {
-            let py = snap(a.bottom - y.frac(t.value) * (a.bottom - a.top));
-            self.below.push(line((a.left, py), (a.right, py), GRID));
-            let left_of_axis = a.left - TICK_LEN;
-            self.above
-                .push(line((left_of_axis, py), (a.left, py), BLACK));
-            let label_x = left_of_axis - GAP;
-            self.above.push(text((label_x, py), &t.label, Anchor::End));
-        }
-        self.above.push(Shape::Rect {
-            area: a,
-            fill: None,
-            stroke: BLACK,
-        });
-        // The title centred on the image, in the top margin; the x label in the bottom one.
-        let title_at = (WIDTH as f64 / 2.0, 20.0);
-        self.above.push(text(title_at, &plot.title, Anchor::Middle));
-        let x_label_at = (0.5 * (a.left + a.right), HEIGHT as f64 - 18.0);
-        self.above
-            .push(text(x_label_at, &plot.x_label, Anchor::Middle));
-        self.above.push(Shape::Text {
-            at: (Y_LABEL_X, 0.5 * (a.top + a.bottom)),
-            text: plot.y_label.clone(),
-            anchor: Anchor::Middle,
-            vertical: true,
-        });
-    }
-
-    /// The line and/or dots (on top) of one series.
-    fn series(&mut self, series: &Series, color: Color, x: &Axis, y: &Axis) {
-        let points: Vec<Pt> = finite(&series.points)
-            .map(|p| self.area.to_px(p, x, y))
-            .collect();
-        if series.style.has_line() && points.len() >= 2 {
-            self.data.push(Shape::Polyline {
-                points: points.clone(),
-                width: LINE_W,
-                color,
-            });
-        }
-        if series.style.has_markers() {
-            self.data
-                .extend(points.into_iter().map(|centre| Shape::Dot {
-                    centre,
-                    radius: MARKER_R,
-                    color,
-                }));
-        }
-    }
-
-    /// A boxed legend, one row per labelled series, in the corner where it hides the least.
-    fn legend(&mut self, plot: &Plot) {
-        let entries: Vec<(usize, &Series)> = plot
-            .series
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| !s.label.is_empty())
-            .collect();
-        if entries.is_empty() {
-            return;
-        }
-        let widest = entries
-            .iter()
-            .map(|(_, s)| text_width(&s.label))
-            .fold(0.0, f64::max);
-        // Whole numbers, so that the box edges stay on pixel centres.
-        let width = (widest + LEGEND_SAMPLE + 3.0 * LEGEND_PAD).round();
-        let height = entries.len() as f64 * LEGEND_ROW + LEGEND_PAD;
-        let area = self.legend_corner(width, height);
-        self.above.push(Shape::Rect {
-            area,
-            fill: Some(WHITE),
-            stroke: LEGEND_EDGE,
-        });
-        for (row, (i, series)) in entries.into_iter().enumerate() {
-            let y = area.top + 0.5 * LEGEND_PAD + (row as f64 + 0.5) * LEGEND_ROW;
-            let (x0, x1) = (
-                area.left + LEGEND_PAD,
-                area.left + LEGEND_PAD + LEGEND_SAMPLE,
-            );
-            let color = PALETTE[i % PALETTE.len()];
-            if series.style.has_line() {
-                self.above.push(Shape::Line {
-                    a: (x0, y),
-                    b: (x1, y),
-                    width: LINE_W,
-                    color,
-                });
-            }
-            if series.style.has_markers() {
-                self.above.push(Shape::Dot {
-                    centre: (0.5 * (x0 + x1), y),
-                    radius: MARKER_R,
-                    color,
-                });
-            }
-            self.above
-                .push(text((x1 + LEGEND_PAD, y), &series.label, Anchor::Start));
-        }
-    }
-
-    /// The corner of the plot area for a `width × height` legend box that covers the fewest
-    /// data segments and dots; on a tie, the first of top right, top left, bottom right,
-    /// bottom left.
-    fn legend_corner(&self, width: f64, height: f64) -> Area {
-        let a = self.area.grow(-10.0);
-        [
-            (a.right - width, a.top),
-            (a.left, a.top),
-            (a.right - width, a.bottom - height),
-            (a.left, a.bottom - height),
-        ]
-        .into_iter()
-        .map(|(left, top)| Area {
-            left,
-            top,
-            right: left + width,
-            bottom: top + height,
-        })
-        .min_by_key(|&corner| self.data_inside(corner))
-        .expect("four corners")
-    }
-
-    /// How many data segments and dots lie at least partly inside `area`.
-    fn data_inside(&self, area: Area) -> usize {
-        let count = |shape: &Shape| match shape {
-            Shape::Polyline { points, .. } => points
-                .windows(2)
-                .filter(|pair| clip_segment(pair[0], pair[1], area).is_some())
-                .count(),
-            Shape::Dot { centre, .. } => usize::from(area.contains(*centre)),
-            _ => 0,
-        };
-        self.data.iter().map(count).sum()
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// SVG
-
-fn svg(scene: &Scene) -> String {
-    let a = scene.area;
-    let mut out = format!(
-        concat!(
-            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n",
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" version=\"1.1\" width=\"{w}\" ",
-            "height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"monospace\" ",
-            "font-size=\"{fs}\">\n",
-            "<defs><clipPath id=\"plot-area\"><rect x=\"{x:.1}\" y=\"{y:.1}\" ",
-            "width=\"{cw:.1}\" height=\"{ch:.1}\"/></clipPath></defs>\n",
-            "<rect width=\"{w}\" height=\"{h}\" fill=\"#ffffff\"/>\n",
-        ),
-        w = WIDTH,
-        h = HEIGHT,
-        fs = SVG_FONT_SIZE,
-        x = a.left,
-        y = a.top,
-        cw = a.right - a.left,
-        ch = a.bottom - a.top,
-    );
-    let lines = |shapes: &[Shape]| -> String { shapes.iter().map(svg_shape).collect() };
-    out += &lines(&scene.below);
-    out += "<g clip-path=\"url(#plot-area)\">\n";
-    out += &lines(&scene.data);
-    out += "</g>\n";
-    out += &lines(&scene.above);
-    out += "</svg>\n";
-    out
-}
-
-/// One shape as one line of SVG.
-fn svg_shape(shape: &Shape) -> String {
-    match shape {
-        Shape::Line { a, b, width, color } => format!(
-            "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{}\" \
-             stroke-width=\"{width}\" stroke-linecap=\"round\"/>\n",
-            a.0,
-            a.1,
-            b.0,
-            b.1,
-            hex(*color)
-        ),
-        Shape::Polyline {
-            points,
-            width,
-            color,
-        } => {
-            let coords: Vec<String> = points
-                .iter()
-                .map(|(x, y)| format!("{x:.1},{y:.1}"))
-                .collect();
-            format!(
-                "<polyline points=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"{width}\" \
-                 stroke-linejoin=\"round\" stroke-linecap=\"round\"/>\n",
-                coords.join(" "),
-                hex(*color)
-            )
-        }
-        Shape::Dot {
-            centre,
-            radius,
-            color,
-        } => format!(
-            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"{radius}\" fill=\"{}\"/>\n",
-            centre.0,
-            centre.1,
-            hex(*color)
-        ),
-        Shape::Rect { area, fill, stroke } => format!(
-            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"{}\" \
-             stroke=\"{}\" stroke-width=\"1\"/>\n",
-            area.left,
-            area.top,
-            area.right - area.left,
-            area.bottom - area.top,
-            fill.map_or("none".to_string(), hex),
-            hex(*stroke)
-        ),
-        Shape::Text {
-            at,
-            text,
-            anchor,
-            vertical,
-        } => {
-            let anchor = match anchor {
-                Anchor::Start => "start",
-                Anchor::Middle => "middle",
-                Anchor::End => "end",
-            };
-            // SVG places text by its baseline, half the cap height below the middle.
-            let baseline = TEXT_H / 2.0;
-            let place = if *vertical {
-                format!(
-                    "transform=\"translate({:.1},{:.1}) rotate(-90)\" y=\"{baseline}\"",
-                    at.0, at.1
-                )
-            } else {
-                format!("x=\"{:.1}\" y=\"{:.1}\"", at.0, at.1 + baseline)
-            };
-            format!(
-                "<text {place} text-anchor=\"{anchor}\">{}</text>\n",
-                xml_escape(text)
-            )
-        }
-    }
-}
-
-fn hex([r, g, b]: Color) -> String {
-    format!("#{r:02x}{g:02x}{b:02x}")
-}
-
-// ---------------------------------------------------------------------------------------------
-// PNG
-
-fn raster(scene: &Scene) -> RgbImage {
-    let mut canvas = Canvas {
-        image: RgbImage::from_pixel(WIDTH, HEIGHT, Rgb(WHITE)),
-        clip: Area::IMAGE,
-    };
-    scene.below.iter().for_each(|s| canvas.draw(s));
-    canvas.clip = scene.area;
-    scene.data.iter().for_each(|s| canvas.draw(s));
-    canvas.clip = Area::IMAGE;
-    scene.above.iter().for_each(|s| canvas.draw(s));
-    canvas.image
-}
-
-/// An image being drawn on, antialiased, with pixels outside `clip` left alone.
-struct Canvas {
-    image: RgbImage,
-    /// Pixels whose centres lie outside are not drawn.
-    clip: Area,
-}
-
-impl Canvas {
-    fn draw(&mut self, shape: &Shape) {
-        match shape {
-            Shape::Line { a, b, width, color } => self.segment(*a, *b, *width, *color),
-            Shape::Polyline {
-                points,
-                width,
-                color,
-            } => {
-                for pair in points.windows(2) {
-                    self.segment(pair[0], pair[1], *width, *color);
-                }
-            }
-            Shape::Dot {
-                centre,
-                radius,
-                color,
-            } => self.dot(*centre, *radius, *color),
-            Shape::Rect { area, fill, stroke } => self.rect(*area, *fill, *stroke),
-            Shape::Text {
-                at,
-                text,
-                anchor,
-                vertical,
-            } => self.text(*at, text, *anchor, *vertical),
-        }
-    }
-
-    /// Mix `color` into pixel (x, y) with weight `coverage` (clamped to 0..1).
-    fn blend(&mut self, x: i64, y: i64, color: Color, coverage: f64) {
-        let coverage = coverage.min(1.0);
-        if coverage <= 0.0 || !self.clip.contains((x as f64 + 0.5, y as f64 + 0.5)) {
-            return;
-        }
-        let (Ok(x), Ok(y)) = (u32::try_from(x), u32::try_from(y)) else {
-            return;
-        };
-        let Some(pixel) = self.image.get_pixel_mut_checked(x, y) else {
-            return;
-        };
-        for (c, &target) in pixel.0.iter_mut().zip(&color) {
-            *c = (*c as f64 + (target as f64 - *c as f64) * coverage).round() as u8;
-        }
-    }
-
-    /// A segment `width` px wide with round caps. Pixels are visited along the longer axis of
-    /// the segment, across its thickness only, and shaded by their distance to it.
-    fn segment(&mut self, a: Pt, b: Pt, width: f64, color: Color) {
-        let r = 0.5 * width;
-        // Clipping first bounds the loops whatever the coordinates; the margin keeps the
-        // caps of the clipped ends out of sight.
-        let Some((a, b)) = clip_segment(a, b, self.clip.grow(width + 2.0)) else {
-            return;
-        };
-        let steep = (b.1 - a.1).abs() > (b.0 - a.0).abs();
-        // (u, v): u along the longer axis, v across it.
-        let swap = |p: Pt| if steep { (p.1, p.0) } else { p };
-        let (ua, va) = swap(a);
-        let (ub, vb) = swap(b);
-        let slope = if ub != ua { (vb - va) / (ub - ua) } else { 0.0 };
-        // Half-thickness measured along v, plus one pixel of antialiasing.
-        let reach = r * (1.0 + slope * slope).sqrt() + 1.5;
-        let (u_min, u_max) = (ua.min(ub), ua.max(ub));
-        for u in (u_min - r - 1.0).floor() as i64..=(u_max + r + 1.0).ceil() as i64 {
-            let v_mid = va + slope * ((u as f64 + 0.5).clamp(u_min, u_max) - ua);
-            for v in (v_mid - reach).floor() as i64..=(v_mid + reach).ceil() as i64 {
-                let (x, y) = if steep { (v, u) } else { (u, v) };
-                let d = distance_to_segment((x as f64 + 0.5, y as f64 + 0.5), a, b);
-                self.blend(x, y, color, r + 0.5 - d);
-            }
-        }
-    }
-
-    fn dot(&mut self, centre: Pt, radius: f64, color: Color) {
-        let span = |c: f64| (c - radius - 1.0).floor() as i64..=(c + radius + 1.0).ceil() as i64;
-        for y in span(centre.1) {
-            for x in span(centre.0) {
-                let d = (x as f64 + 0.5 - centre.0).hypot(y as f64 + 0.5 - centre.1);
-                self.blend(x, y, color, radius + 0.5 - d);
-            }
-        }
-    }
-
-    fn rect(&mut self, area: Area, fill: Option<Color>, stroke: Color) {
-        if let Some(fill) = fill {
-            for y in area.top.floor() as i64..=area.bottom.ceil() as i64 {
-                for x in area.left.floor() as i64..=area.right.ceil() as i64 {
-                    if area.contains((x as f64 + 0.5, y as f64 + 0.5)) {
-                        self.blend(x, y, fill, 1.0);
-                    }
-                }
-            }
-        }
-        let corners = [
-            (area.left, area.top),
-            (area.right, area.top),
-            (area.right, area.bottom),
-            (area.left, area.bottom),
-        ];
-        for i in 0..4 {
-            self.segment(corners[i], corners[(i + 1) % 4], 1.0, stroke);
-        }
-    }
-
-    /// Text in the bitmap font.
-    fn text(&mut self, at: Pt, text: &str, anchor: Anchor, vertical: bool) {
-        let width = text_width(text) as i64;
-        let shift = match anchor {
-            Anchor::Start => 0,
-            Anchor::Middle => -width / 2,
-            Anchor::End => -width,
-        };
-        let (ox, oy) = (at.0.round() as i64, at.1.round() as i64);
-        for (along, down) in text_pixels(text) {
-            let (along, across) = (along + shift, down - TEXT_H as i64 / 2);
-            // Vertical text runs upwards, the tops of its letters facing left.
-            let (x, y) = if vertical {
-                (ox + across, oy - along)
-            } else {
-                (ox + along, oy + across)
-            };
-            self.blend(x, y, BLACK, 1.0);
-        }
-    }
-}
-
-/// The pixels of `text` in the bitmap font, as (along, down) offsets from its top left corner;
-/// each font pixel is a FONT_SCALE × FONT_SCALE block.
-fn text_pixels(text: &str) -> impl Iterator<Item = (i64, i64)> + '_ {
-    let font_pixels = text.chars().enumerate().flat_map(|(i, c)| {
-        let rows = glyph(c);
-        (0..7).flat_map(move |row| {
-            (0..5)
-                .filter(move |col| (rows[row] >> (4 - col)) & 1 == 1)
-                .map(move |col| (i as i64 * CHAR_W as i64 + col * FONT_SCALE, row as i64))
-        })
-    });
-    font_pixels.flat_map(|(x, row)| {
-        (0..FONT_SCALE * FONT_SCALE)
-            .map(move |k| (x + k % FONT_SCALE, row * FONT_SCALE + k / FONT_SCALE))
-    })
-}
-
-/// The part of segment a–b inside `area` (Liang–Barsky), or `None` if it misses it.
-fn clip_segment(a: Pt, b: Pt, area: Area) -> Option<(Pt, Pt)> {
-    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-    let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    let edges = [
-        (-dx, a.0 - area.left),
-        (dx, area.right - a.0),
-        (-dy, a.1 - area.top),
-        (dy, area.bottom - a.1),
-    ];
-    for (p, q) in edges {
-        if p == 0.0 {
-            if q < 0.0 {
-                return None;
-            }
-        } else if p < 0.0 {
-            t0 = t0.max(q / p);
-        } else {
-            t1 = t1.min(q / p);
-        }
-    }
-    (t0 <= t1).then_some((
-        (a.0 + t0 * dx, a.1 + t0 * dy),
-        (a.0 + t1 * dx, a.1 + t1 * dy),
-    ))
-}
-
-fn distance_to_segment(p: Pt, a: Pt, b: Pt) -> f64 {
-    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-    let len2 = dx * dx + dy * dy;
-    let t = if len2 > 0.0 {
-        (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p.0 - a.0 - t * dx).hypot(p.1 - a.1 - t * dy)
-}
-
-// ---------------------------------------------------------------------------------------------
-// Bitmap font: 5×7 glyphs, one row per byte (top first, bit 4 = leftmost column). Lower-case
-// descenders are folded into the 7 rows. Characters without a glyph print as '?'.
-
-fn glyph(c: char) -> [u8; 7] {
-    GLYPHS
-        .iter()
-        .find(|(g, _)| *g == c)
-        .map_or(UNKNOWN, |(_, rows)| *rows)
-}
-
-const UNKNOWN: [u8; 7] = [
-    0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0b00000, 0b00100,
-];
-
-#[rustfmt::skip]
-const GLYPHS: &[(char, [u8; 7])] = &[
-    ('0', [0b01110, 0b10001, 0b10011, 0b10101, 0b11001, 0b10001, 0b01110]),
-    ('1', [0b00100, 0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110]),
-    ('2', [0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0b01000, 0b11111]),
-    ('3', [0b11111, 0b00010, 0b00100, 0b00010, 0b00001, 0b10001, 0b01110]),
-    ('4', [0b00010, 0b00110, 0b01010, 0b10010, 0b11111, 0b00010, 0b00010]),
-    ('5', [0b11111, 0b10000, 0b11110, 0b00001, 0b00001, 0b10001, 0b01110]),
-    ('6', [0b00110, 0b01000, 0b10000, 0b11110, 0b10001, 0b10001, 0b01110]),
-    ('7', [0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b01000, 0b01000]),
-    ('8', [0b01110, 0b10001, 0b10001, 0b01110, 0b10001, 0b10001, 0b01110]),
-    ('9', [0b01110, 0b10001, 0b10001, 0b01111, 0b00001, 0b00010, 0b01100]),
-    ('A', [0b01110, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001]),
-    ('B', [0b11110, 0b10001, 0b10001, 0b11110, 0b10001, 0b10001, 0b11110]),
-    ('C', [0b01110, 0b10001, 0b10000, 0b10000, 0b10000, 0b10001, 0b01110]),
-    ('D', [0b11100, 0b10010, 0b10001, 0b10001, 0b10001, 0b10010, 0b11100]),
-    ('E', [0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b11111]),
-    ('F', [0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b10000]),
-    ('G', [0b01110, 0b10001, 0b10000, 0b10111, 0b10001, 0b10001, 0b01111]),
-    ('H', [0b10001, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001]),
-    ('I', [0b01110, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110]),
-    ('J', [0b00111, 0b00010, 0b00010, 0b00010, 0b00010, 0b10010, 0b01100]),
-    ('K', [0b10001, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010, 0b10001]),
-    ('L', [0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b11111]),
-    ('M', [0b10001, 0b11011, 0b10101, 0b10101, 0b10001, 0b10001, 0b10001]),
-    ('N', [0b10001, 0b10001, 0b11001, 0b10101, 0b10011, 0b10001, 0b10001]),
-    ('O', [0b01110, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110]),
-    ('P', [0b11110, 0b10001, 0b10001, 0b11110, 0b10000, 0b10000, 0b10000]),
-    ('Q', [0b01110, 0b10001, 0b10001, 0b10001, 0b10101, 0b10010, 0b01101]),
-    ('R', [0b11110, 0b10001, 0b10001, 0b11110, 0b10100, 0b10010, 0b10001]),
-    ('S', [0b01111, 0b10000, 0b10000, 0b01110, 0b00001, 0b00001, 0b11110]),
-    ('T', [0b11111, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100]),
-    ('U', [0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110]),
-    ('V', [0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100]),
-    ('W', [0b10001, 0b10001, 0b10001, 0b10101, 0b10101, 0b10101, 0b01010]),
-    ('X', [0b10001, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001, 0b10001]),
-    ('Y', [0b10001, 0b10001, 0b10001, 0b01010, 0b00100, 0b00100, 0b00100]),
-    ('Z', [0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b11111]),
-    ('a', [0b00000, 0b00000, 0b01110, 0b00001, 0b01111, 0b10001, 0b01111]),
-    ('b', [0b10000, 0b10000, 0b10110, 0b11001, 0b10001, 0b10001, 0b11110]),
-    ('c', [0b00000, 0b00000, 0b01110, 0b10000, 0b10000, 0b10001, 0b01110]),
-    ('d', [0b00001, 0b00001, 0b01101, 0b10011, 0b10001, 0b10001, 0b01111]),
-    ('e', [0b00000, 0b00000, 0b01110, 0b10001, 0b11111, 0b10000, 0b01110]),
-    ('f', [0b00110, 0b01001, 0b01000, 0b11100, 0b01000, 0b01000, 0b01000]),
-    ('g', [0b00000, 0b01111, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110]),
-    ('h', [0b10000, 0b10000, 0b10110, 0b11001, 0b10001, 0b10001, 0b10001]),
-    ('i', [0b00100, 0b00000, 0b01100, 0b00100, 0b00100, 0b00100, 0b01110]),
-    ('j', [0b00010, 0b00000, 0b00110, 0b00010, 0b00010, 0b10010, 0b01100]),
-    ('k', [0b10000, 0b10000, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010]),
-    ('l', [0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110]),
-    ('m', [0b00000, 0b00000, 0b11010, 0b10101, 0b10101, 0b10001, 0b10001]),
-    ('n', [0b00000, 0b00000, 0b10110, 0b11001, 0b10001, 0b10001, 0b10001]),
-    ('o', [0b00000, 0b00000, 0b01110, 0b10001, 0b10001, 0b10001, 0b01110]),
-    ('p', [0b00000, 0b00000, 0b11110, 0b10001, 0b11110, 0b10000, 0b10000]),
-    ('q', [0b00000, 0b00000, 0b01101, 0b10011, 0b01111, 0b00001, 0b00001]),
-    ('r', [0b00000, 0b00000, 0b10110, 0b11001, 0b10000, 0b10000, 0b10000]),
-    ('s', [0b00000, 0b00000, 0b01110, 0b10000, 0b01110, 0b00001, 0b11110]),
-    ('t', [0b01000, 0b01000, 0b11100, 0b01000, 0b01000, 0b01001, 0b00110]),
-    ('u', [0b00000, 0b00000, 0b10001, 0b10001, 0b10001, 0b10011, 0b01101]),
-    ('v', [0b00000, 0b00000, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100]),
-    ('w', [0b00000, 0b00000, 0b10001, 0b10001, 0b10101, 0b10101, 0b01010]),
-    ('x', [0b00000, 0b00000, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001]),
-    ('y', [0b00000, 0b00000, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110]),
-    ('z', [0b00000, 0b00000, 0b11111, 0b00010, 0b00100, 0b01000, 0b11111]),
-    (' ', [0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b00000]),
-    ('.', [0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b01100, 0b01100]),
-    (',', [0b00000, 0b00000, 0b00000, 0b00000, 0b01100, 0b00100, 0b01000]),
-    (':', [0b00000, 0b01100, 0b01100, 0b00000, 0b01100, 0b01100, 0b00000]),
-    ('-', [0b00000, 0b00000, 0b00000, 0b11111, 0b00000, 0b00000, 0b00000]),
-    ('+', [0b00000, 0b00100, 0b00100, 0b11111, 0b00100, 0b00100, 0b00000]),
-    ('=', [0b00000, 0b00000, 0b11111, 0b00000, 0b11111, 0b00000, 0b00000]),
-    ('_', [0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b11111]),
-    ('(', [0b00010, 0b00100, 0b01000, 0b01000, 0b01000, 0b00100, 0b00010]),
-    (')', [0b01000, 0b00100, 0b00010, 0b00010, 0b00010, 0b00100, 0b01000]),
-    ('/', [0b00000, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b00000]),
-    ('%', [0b11000, 0b11001, 0b00010, 0b00100, 0b01000, 0b10011, 0b00011]),
-    ('?', UNKNOWN),
-];
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ::image::Rgb;
 
-    fn values(ticks: &[Tick]) -> Vec<f64> {
-        ticks.iter().map(|t| t.value).collect()
-    }
-
-    fn labels(ticks: &[Tick]) -> Vec<&str> {
-        ticks.iter().map(|t| t.label.as_str()).collect()
-    }
-
-    fn assert_close(got: &[f64], want: &[f64]) {
-        assert_eq!(got.len(), want.len(), "{got:?} vs {want:?}");
-        for (g, w) in got.iter().zip(want) {
-            assert!(
-                (g - w).abs() <= 1e-12 * w.abs().max(1.0),
-                "{got:?} vs {want:?}"
-            );
-        }
-    }
-
-    fn series(label: &str, points: Vec<Pt>, style: Style) -> Series {
+    fn series(label: &str, points: Vec<(f64, f64)>, style: Style) -> Series {
         Series {
-            label: label.to_string(),
+            label: label.into(),
             points,
             style,
         }
     }
 
-    fn decode(plot: &Plot) -> RgbImage {
-        let image = ::image::load_from_memory(&plot.to_png_bytes()).unwrap();
-        assert_eq!((image.width(), image.height()), (WIDTH, HEIGHT));
-        image.to_rgb8()
+    fn axis(label: &str, range: Option<(f64, f64)>, log: bool) -> Axis {
+        Axis {
+            label: label.into(),
+            range,
+            log,
+        }
     }
 
-    #[test]
-    fn nice_ticks_for_unit_range() {
-        let ticks = nice_ticks(0.0, 1.0);
-        assert_close(&values(&ticks), &[0.0, 0.2, 0.4, 0.6, 0.8, 1.0]);
-        assert_eq!(labels(&ticks), ["0.0", "0.2", "0.4", "0.6", "0.8", "1.0"]);
-        // The fitted range of data on 0..1 keeps the same ticks.
-        assert_eq!(nice_ticks(-0.05, 1.05), ticks);
-    }
-
-    #[test]
-    fn nice_ticks_for_awkward_and_small_ranges() {
-        let ticks = nice_ticks(0.0, 0.37);
-        assert_close(&values(&ticks), &[0.0, 0.1, 0.2, 0.3]);
-        assert_eq!(labels(&ticks), ["0.0", "0.1", "0.2", "0.3"]);
-
-        let ticks = nice_ticks(1e-3, 5e-3);
-        assert_close(&values(&ticks), &[1e-3, 2e-3, 3e-3, 4e-3, 5e-3]);
-        assert_eq!(
-            labels(&ticks),
-            ["0.001", "0.002", "0.003", "0.004", "0.005"]
-        );
-
-        let ticks = nice_ticks(-2.5e-5, 2.6e-5);
-        assert_eq!(labels(&ticks), ["-2e-5", "-1e-5", "0", "1e-5", "2e-5"]);
-        assert_eq!(
-            labels(&nice_ticks(0.0, 3e6)),
-            ["0", "5e5", "1e6", "1.5e6", "2e6", "2.5e6", "3e6"]
-        );
-        assert_eq!(
-            labels(&nice_ticks(0.0, 250.0)),
-            ["0", "50", "100", "150", "200", "250"]
-        );
-    }
-
-    #[test]
-    fn ranges_fit_the_data_and_survive_degenerate_input() {
-        assert_eq!(usable_range(2.0, 1.0), (1.0, 2.0));
-        assert_eq!(usable_range(0.0, 0.0), (-1.0, 1.0));
-        assert_close(
-            &[usable_range(5.0, 5.0).0, usable_range(5.0, 5.0).1],
-            &[4.5, 5.5],
-        );
-        assert_eq!(usable_range(f64::NAN, f64::INFINITY), (0.0, 1.0));
-        assert_eq!(usable_range(f64::NAN, 3.0), (0.0, 1.0));
-        assert_eq!(fitted_range(std::iter::empty()), (-0.05, 1.05));
-        assert_close(
-            &[
-                fitted_range([0.0, 2.0].into_iter()).0,
-                fitted_range([0.0, 2.0].into_iter()).1,
-            ],
-            &[-0.1, 2.1],
-        );
-    }
-
-    #[test]
-    fn svg_has_one_polyline_per_line_series_and_escaped_labels() {
-        let plot = Plot {
-            title: "Relative permeability <drainage>".to_string(),
-            x_label: "S_w".to_string(),
-            y_label: "k_r & \"ratio\"".to_string(),
-            series: vec![
-                series(
-                    "k_rw",
-                    vec![(0.2, 0.0), (0.5, 0.1), (0.8, 0.4)],
-                    Style::Line,
-                ),
-                series(
-                    "k_ro",
-                    vec![(0.2, 0.9), (0.5, 0.3), (0.8, 0.0)],
-                    Style::LineMarkers,
-                ),
-                series("lab <data>", vec![(0.3, 0.05), (0.6, 0.2)], Style::Markers),
-            ],
-            ..Plot::default()
-        };
-        let svg = plot.to_svg();
-        assert!(svg.starts_with("<?xml"), "{svg}");
-        assert!(svg.contains("version=\"1.1\" width=\"640\" height=\"480\""));
-        assert!(svg.trim_end().ends_with("</svg>"));
-        assert_eq!(svg.matches("<polyline").count(), 2);
-        // Three markers of LineMarkers and two of Markers, plus one legend dot each.
-        assert_eq!(svg.matches("<circle").count(), 7);
-        assert!(svg.contains(">Relative permeability &lt;drainage&gt;</text>"));
-        assert!(svg.contains(">k_r &amp; &quot;ratio&quot;</text>"));
-        assert!(svg.contains(">lab &lt;data&gt;</text>"));
-        assert!(!svg.contains("<drainage>") && !svg.contains("<data>"));
-        assert!(svg.contains(&hex(PALETTE[0])) && svg.contains(&hex(PALETTE[2])));
-    }
-
-    #[test]
-    fn png_is_640x480_and_shows_the_first_series_colour() {
-        let plot = Plot {
-            title: "Recovery".to_string(),
-            x_label: "t (s)".to_string(),
-            y_label: "RF".to_string(),
-            series: vec![series(
-                "oil",
-                vec![(0.0, 0.0), (1.0, 0.5), (2.0, 0.6)],
-                Style::Line,
-            )],
-            ..Plot::default()
-        };
-        let image = decode(&plot);
-        let first = Rgb(PALETTE[0]);
-        let coloured = image.pixels().filter(|&&p| p == first).count();
-        assert!(coloured > 100, "{coloured} pixels of the series colour");
-        assert!(image.pixels().any(|&p| p == Rgb(BLACK)), "no frame or text");
-    }
-
-    #[test]
-    fn empty_and_degenerate_plots_do_not_panic() {
-        let empty = Plot::default();
-        assert!(empty.to_svg().contains("</svg>"));
-        decode(&empty);
-
-        let degenerate = Plot {
-            x_range: Some((1.0, 1.0)),
-            y_range: Some((f64::NAN, 3.0)),
-            series: vec![
-                series("none", Vec::new(), Style::LineMarkers),
-                series("one", vec![(1.0, 1.0)], Style::Line),
-                series("far", vec![(-1e300, 0.0), (1e300, 1e300)], Style::Line),
-            ],
-            ..Plot::default()
-        };
-        assert!(degenerate.to_svg().contains("</svg>"));
-        decode(&degenerate);
-    }
-
-    #[test]
-    fn non_finite_points_are_skipped() {
-        let plot = Plot {
-            series: vec![series(
-                "s",
-                vec![
-                    (0.0, 0.0),
-                    (f64::NAN, 1.0),
-                    (1.0, f64::INFINITY),
-                    (2.0, 2.0),
+    fn two_curves() -> Figure {
+        Figure {
+            title: "relative permeability <drainage> & \"more\"".into(),
+            panels: vec![Panel {
+                x: axis("S_w", Some((0.0, 1.0)), false),
+                y: axis("kr", Some((0.0, 1.0)), false),
+                series: vec![
+                    series(
+                        "kr_w",
+                        vec![(0.2, 0.0), (0.5, 0.2), (0.9, 0.8)],
+                        Style::LineMarkers,
+                    ),
+                    series(
+                        "kr_nw",
+                        vec![(0.2, 0.9), (0.5, 0.3), (0.9, 0.05)],
+                        Style::Line,
+                    ),
                 ],
-                Style::LineMarkers,
-            )],
-            ..Plot::default()
+                marks: vec![Mark::Vertical {
+                    x: 0.2,
+                    label: "S_wr".into(),
+                }],
+                legend: Corner::UpperMiddle,
+            }],
+        }
+    }
+
+    #[test]
+    fn svg_has_a_path_per_line_a_circle_per_marker_and_escaped_text() {
+        let svg = two_curves().to_svg().unwrap();
+        assert!(svg.contains("width=\"800\" height=\"560\""), "{svg}");
+        // Per series colour: its data line and its legend sample; markers only for kr_w.
+        let stroked = |c: RGBColor| format!("stroke=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2);
+        let lines = |c| {
+            svg.matches(&format!(
+                "<polyline fill=\"none\" opacity=\"1\" {}",
+                stroked(c)
+            ))
+            .count()
         };
-        let svg = plot.to_svg();
-        assert!(
-            !svg.to_lowercase().contains("nan") && !svg.contains("inf"),
-            "{svg}"
-        );
-        let polyline = svg.lines().find(|l| l.starts_with("<polyline")).unwrap();
-        let points = polyline.split('"').nth(1).unwrap();
-        assert_eq!(points.split(' ').count(), 2, "{polyline}");
-        // Two data markers and the legend's.
+        assert_eq!((lines(PALETTE[0]), lines(PALETTE[1])), (2, 2), "{svg}");
         assert_eq!(svg.matches("<circle").count(), 3);
-        decode(&plot);
+        // The vertical mark's dashes.
+        assert!(lines(MARK) > 10);
+        let texts = svg_texts(&svg);
+        for text in [
+            "relative permeability &lt;drainage&gt; &amp; &quot;more&quot;",
+            "S_w",
+            "kr",
+            "kr_w",
+            "kr_nw",
+            "S_wr",
+            "0",
+            "1",
+        ] {
+            assert!(texts.contains(&text), "no {text} in {texts:?}");
+        }
+        assert!(svg.contains("font-family=\"sans-serif\""));
     }
 
     #[test]
-    fn legend_avoids_the_data() {
-        let diagonal = (0..=10).map(|i| (i as f64, i as f64)).collect();
-        let plot = Plot {
-            series: vec![series("rising", diagonal, Style::Line)],
-            ..Plot::default()
+    fn points_off_a_log_axis_or_outside_a_fixed_range_are_left_out() {
+        let figure = Figure {
+            title: "t".into(),
+            panels: vec![Panel {
+                x: axis("x", Some((0.0, 1.0)), false),
+                y: axis("y", None, true),
+                series: vec![series(
+                    "",
+                    vec![
+                        (0.1, 1e-3),
+                        (0.2, 0.0),
+                        (0.3, -1.0),
+                        (1.5, 0.1),
+                        (0.4, f64::NAN),
+                        (0.5, 0.5),
+                    ],
+                    Style::Markers,
+                )],
+                ..Panel::default()
+            }],
         };
-        let scene = layout(&plot);
-        let legend = scene.above.iter().find_map(|s| match s {
-            Shape::Rect {
-                area,
-                fill: Some(_),
-                ..
-            } => Some(*area),
-            _ => None,
-        });
-        // The line runs through the top right corner, so the legend goes top left.
-        let legend = legend.unwrap();
-        assert_eq!(
-            (legend.left, legend.top),
-            (scene.area.left + 10.0, scene.area.top + 10.0)
-        );
+        let svg = figure.to_svg().unwrap();
+        assert_eq!(svg.matches("<circle").count(), 2, "{svg}");
+        // The fitted log range is whole decades, 1e-3 to 1.
+        let texts = svg_texts(&svg);
+        for tick in ["0.001", "0.01", "0.1", "1"] {
+            assert!(texts.contains(&tick), "{texts:?}");
+        }
     }
 
     #[test]
-    fn write_plot_writes_both_files() {
+    fn marks_are_dashed_lines_and_rings_with_labels() {
+        let figure = Figure {
+            title: "t".into(),
+            panels: vec![Panel {
+                x: axis("iteration", None, false),
+                y: axis("residual", None, true),
+                series: vec![series("", vec![(0.0, 1.0), (10.0, 1e-5)], Style::Line)],
+                marks: vec![
+                    Mark::Horizontal {
+                        y: 1e-4,
+                        label: "tolerance 1e-4".into(),
+                    },
+                    Mark::Point {
+                        at: (5.0, 1e-2),
+                        label: "here".into(),
+                    },
+                    // Outside the panel: not drawn.
+                    Mark::Vertical {
+                        x: 100.0,
+                        label: "far".into(),
+                    },
+                ],
+                ..Panel::default()
+            }],
+        };
+        let svg = figure.to_svg().unwrap();
+        let texts = svg_texts(&svg);
+        assert!(texts.contains(&"tolerance 1e-4") && texts.contains(&"here"));
+        assert!(!texts.contains(&"far"));
+        assert_eq!(svg.matches("<circle").count(), 1);
+        // The data line and the dashes of the tolerance line.
+        assert!(svg.matches("<polyline").count() > 2, "{svg}");
+    }
+
+    #[test]
+    fn png_decodes_at_the_figure_size_with_the_series_colours_in_the_plot_area() {
+        let mut figure = two_curves();
+        figure.panels.push(figure.panels[0].clone());
+        let bytes = figure.to_png_bytes().unwrap();
+        let image = ::image::load_from_memory(&bytes).unwrap().to_rgb8();
+        assert_eq!(image.dimensions(), (WIDTH, 2 * PANEL_HEIGHT));
+        let [r, g, b] = [PALETTE[0].0, PALETTE[0].1, PALETTE[0].2];
+        for half in 0..2 {
+            let coloured = (100..WIDTH - 20)
+                .flat_map(|x| {
+                    (half * PANEL_HEIGHT + 60..(half + 1) * PANEL_HEIGHT - 60).map(move |y| (x, y))
+                })
+                .filter(|&(x, y)| *image.get_pixel(x, y) == Rgb([r, g, b]))
+                .count();
+            assert!(
+                coloured > 100,
+                "panel {half}: {coloured} pixels of kr_w's colour"
+            );
+        }
+        // Text rendered with the bundled font: dark pixels in the title band.
+        let dark = (0..WIDTH)
+            .flat_map(|x| (0..30).map(move |y| (x, y)))
+            .filter(|&(x, y)| image.get_pixel(x, y).0.iter().all(|&c| c < 100))
+            .count();
+        assert!(dark > 50, "{dark} dark pixels in the title");
+    }
+
+    #[test]
+    fn empty_and_degenerate_figures_render() {
+        let empty = Figure::default();
+        assert!(empty.to_svg().unwrap().contains("</svg>"));
+        let flat = Figure {
+            title: String::new(),
+            panels: vec![Panel {
+                series: vec![series("a", vec![(1.0, 2.0)], Style::LineMarkers)],
+                ..Panel::default()
+            }],
+        };
+        assert!(flat.to_svg().unwrap().contains("<circle"));
+        assert!(flat.to_png_bytes().is_ok());
+    }
+
+    #[test]
+    fn fitted_and_log_ranges() {
+        assert_eq!(fitted([0.0, 10.0].into_iter()), (-0.5, 10.5));
+        assert_eq!(fitted([0.0].into_iter()), (-1.0, 1.0));
+        assert_eq!(fitted(std::iter::empty()), (0.0, 1.0));
+        assert_eq!(decades([3e-5, 0.2, -1.0].into_iter()), (1e-5, 1.0));
+        assert_eq!(decades([1.0].into_iter()), (1.0, 10.0));
+        let log = axis("", Some((0.0, 1.0)), true);
+        assert_eq!(range(&log, [0.05, 0.5].into_iter()), 1e-2..1.0);
+    }
+
+    #[test]
+    fn vertical_marks_are_labelled_towards_the_nearer_edge_with_room() {
+        let r = 0.0..1.0;
+        assert!(label_left_of(0.35, &r) && !label_left_of(0.1, &r));
+        assert!(!label_left_of(0.7, &r) && label_left_of(0.9, &r));
+    }
+
+    #[test]
+    fn tick_labels_are_short() {
+        assert_eq!(tick_label(0.0), "0");
+        assert_eq!(tick_label(0.2), "0.2");
+        assert_eq!(tick_label(1500.0), "1500");
+        assert_eq!(tick_label(1e-4), "1e-4");
+        assert_eq!(tick_label(2.5e-12), "2.5e-12");
+    }
+
+    #[test]
+    fn write_figure_writes_both_files() {
         let dir = tempfile::tempdir().unwrap();
-        let stem = dir.path().join("kr.drainage");
-        let plot = Plot {
-            series: vec![series("a", vec![(0.0, 1.0), (1.0, 0.0)], Style::Line)],
-            ..Plot::default()
-        };
-        write_plot(&plot, &stem).unwrap();
-        let svg = std::fs::read_to_string(dir.path().join("kr.drainage.svg")).unwrap();
-        assert_eq!(svg, plot.to_svg());
-        let png = std::fs::read(dir.path().join("kr.drainage.png")).unwrap();
-        assert_eq!(png, plot.to_png_bytes());
-        assert_eq!(
-            std::fs::read_dir(dir.path()).unwrap().count(),
-            2,
-            "temporary files left"
-        );
+        let stem = dir.path().join("kr.v2");
+        let figure = two_curves();
+        write_figure(&figure, &stem).unwrap();
+        let svg = std::fs::read_to_string(dir.path().join("kr.v2.svg")).unwrap();
+        assert_eq!(svg, figure.to_svg().unwrap());
+        let png = std::fs::read(dir.path().join("kr.v2.png")).unwrap();
+        assert_eq!(png, figure.to_png_bytes().unwrap());
     }
 }

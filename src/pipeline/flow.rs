@@ -1,11 +1,15 @@
 //! `porekit flow`: scene -> single-phase SPH to steady state -> permeability.
 
 use crate::io::checkpoint::{read_checkpoint, write_checkpoint, Checkpoint};
+use crate::io::plot::write_figure;
 use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::table::{write_flow_history, write_steady_history};
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Axis, Real, Vector};
 use crate::pipeline::describe::{describe, mass_density_key};
+use crate::pipeline::figures::{
+    lagrangian_convergence_figure, steady_convergence_figure, RunStatus,
+};
 use crate::pipeline::interrupt::{self, Interrupted, Signal};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
@@ -274,6 +278,8 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
         [
             "flow.json".to_string(),
             format!("history{sfx}.csv"),
+            format!("convergence{sfx}.svg"),
+            format!("convergence{sfx}.png"),
             format!("state{sfx}.h5"),
             format!("flow{sfx}.vtu"),
             format!("checkpoint{sfx}.h5"),
@@ -486,6 +492,25 @@ fn run_axis<const D: usize>(
         &s.output.join(format!("history{suffix}.csv")),
         &outcome.samples,
     )?;
+    let k_history: Vec<(usize, Real)> = outcome
+        .samples
+        .iter()
+        .map(|x| {
+            (
+                x.step,
+                darcy_permeability(mu, params.density, g, x.darcy_velocity),
+            )
+        })
+        .collect();
+    let status = RunStatus {
+        converged: outcome.converged,
+        interrupted: outcome.interrupted,
+    };
+    let title = format!("Lagrangian flow along {}", axis_name(axis));
+    write_figure(
+        &lagrangian_convergence_figure(&title, &k_history, ctl.tolerance, status),
+        &s.output.join(format!("convergence{suffix}")),
+    )?;
     let snap = Snapshot::of(&solver);
     write_state(
         &state_path,
@@ -674,6 +699,22 @@ fn run_axis_steady<const D: usize>(
         &s.output.join(format!("history{suffix}.csv")),
         &history,
         |u| darcy_permeability(mu, rho, g, u),
+    )?;
+    let rows: Vec<(usize, Real, Option<Real>)> = history
+        .iter()
+        .map(|p| {
+            let k = p.darcy_velocity.map(|u| darcy_permeability(mu, rho, g, u));
+            (p.iteration, p.residual, k)
+        })
+        .collect();
+    let status = RunStatus {
+        converged: out.converged,
+        interrupted: out.interrupted,
+    };
+    let title = format!("steady Stokes solve along {}", axis_name(axis));
+    write_figure(
+        &steady_convergence_figure(&title, &rows, stop.tolerance, status),
+        &s.output.join(format!("convergence{suffix}")),
     )?;
     let snap = steady_snapshot(scene, &sol, system.rest_number_density());
     write_state(

@@ -2,6 +2,7 @@
 //! that touches both `io` and the numerics.
 
 pub mod describe;
+pub mod figures;
 pub mod flow;
 pub mod info;
 pub mod interrupt;

@@ -2,11 +2,11 @@
 //! recovery factor (relperm.json, relperm.csv, kr and recovery plots, optional .pvd series).
 
 use crate::analysis::relperm::{
-    displacement_kr_warnings, kr_crossings, recovery_factor, steady_state_kr_warnings,
-    wetting_saturation, KrCrossing,
+    displacement_kr_warnings, kr_crossings, pore_volumes_injected, recovery_factor,
+    steady_state_kr_warnings, wetting_saturation, KrCrossing,
 };
 use crate::analysis::{darcy_permeability, millidarcy, Section};
-use crate::io::plot::{write_plot, Plot, Series, Style};
+use crate::io::plot::write_figure;
 use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::table::{write_relperm_csv, RelpermRow};
 use crate::io::vtk::VtuSeries;
@@ -14,6 +14,7 @@ use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Real};
 use crate::physics::Fluid;
 use crate::pipeline::describe::describe;
+use crate::pipeline::figures::{kr_figure, recovery_figure, EndPoint, KrCurves, RunStatus};
 use crate::pipeline::interrupt::{self, Interrupted};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
@@ -78,6 +79,8 @@ pub struct RelpermSettings {
     pub vtk: bool,
     /// Displacements with --vtk: every this many samples a frame (at least 1).
     pub frame_every: usize,
+    /// kr on a log axis in kr.svg/kr.png.
+    pub kr_log: bool,
 }
 
 pub fn run(s: &RelpermSettings) -> anyhow::Result<()> {
@@ -479,7 +482,6 @@ fn displacement<const D: usize>(
         &solver,
         &ctl,
     )?;
-    plots(s, samples, wet, Some(initial_resident))?;
     let total_pore_velocity = (last.flux[0] + last.flux[1]) / porosity;
     let kr: Vec<[Real; 2]> = samples.iter().map(|x| x.kr).collect();
     let warnings = displacement_kr_warnings(&kr, &fluids);
@@ -533,6 +535,23 @@ fn displacement<const D: usize>(
         interrupted: outcome.interrupted,
         warnings,
     };
+    let pore_volume = section.pore_volume(
+        &scene.particles.positions[..n_fluid],
+        scene.spacing.powi(D as i32),
+    );
+    let pvi = pore_volumes_injected(
+        samples
+            .iter()
+            .map(|x| (x.time, (x.flux[0] + x.flux[1]) * g.signum())),
+        section.hi - section.lo,
+        section.volume,
+        pore_volume,
+    );
+    let displaced = Displaced {
+        initial_resident,
+        pore_volumes_injected: pvi,
+    };
+    plots(s, samples, wet, Some(displaced), &outcome)?;
     Ok(RelpermResult::new(s, k, outcome, by_process, start))
 }
 
@@ -651,7 +670,6 @@ fn steady_state<const D: usize>(
     let kr_crossing = KrCrossing::last(&kr_crossings(by_saturation), 0, false);
     log_crossing(&kr_crossing);
     write_relperm_csv(&s.output.join("relperm.csv"), &csv_rows(&samples, 0, None))?;
-    plots(s, &samples, 0, None)?;
     for w in &warnings {
         warn!("{w}");
     }
@@ -665,6 +683,7 @@ fn steady_state<const D: usize>(
         interrupted,
         warnings,
     };
+    plots(s, &samples, 0, None, &outcome)?;
     let by_process = ProcessResult::SteadyState(SteadyStateResult {
         initial_saturation: NotMeasured,
         residual_saturation: NotMeasured,
@@ -713,56 +732,63 @@ fn csv_rows(
         .collect()
 }
 
+/// What a displacement's recovery plot needs beside the samples.
+struct Displaced {
+    /// Saturation of the displaced phase before the flow.
+    initial_resident: Real,
+    /// At each sample.
+    pore_volumes_injected: Vec<Real>,
+}
+
+/// kr.svg/png and, for a displacement, recovery.svg/png. A displacement's first sample is the
+/// state before any flow (kr = 0): it is left out of the kr curves.
 fn plots(
     s: &RelpermSettings,
     samples: &[TwoPhaseSample],
     wet: u8,
-    initial_resident: Option<Real>,
+    displaced: Option<Displaced>,
+    outcome: &Outcome,
 ) -> anyhow::Result<()> {
     let (w, nw) = (wet as usize, 1 - wet as usize);
     let sw = |x: &TwoPhaseSample| wetting_saturation(x.saturation_0, wet);
-    let style = if s.process == Process::SteadyState {
-        Style::LineMarkers
+    let measured = if displaced.is_some() {
+        &samples[1.min(samples.len())..]
     } else {
-        Style::Line
+        samples
     };
-    let kr = Plot {
-        title: format!("relative permeability ({})", s.process.name()),
-        x_label: "wetting saturation S_w".into(),
-        y_label: "kr".into(),
-        x_range: Some((0.0, 1.0)),
-        y_range: None,
-        series: vec![
-            Series {
-                label: "kr_w".into(),
-                points: samples.iter().map(|x| (sw(x), x.kr[w])).collect(),
-                style,
-            },
-            Series {
-                label: "kr_nw".into(),
-                points: samples.iter().map(|x| (sw(x), x.kr[nw])).collect(),
-                style,
-            },
-        ],
+    let mut points: Vec<_> = measured
+        .iter()
+        .map(|x| (sw(x), x.kr[w], x.kr[nw]))
+        .collect();
+    if displaced.is_none() {
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    let status = RunStatus {
+        converged: outcome.converged,
+        interrupted: outcome.interrupted,
     };
-    write_plot(&kr, &s.output.join("kr"))?;
-    if let Some(s0) = initial_resident {
-        let rec = Plot {
-            title: format!("recovery ({})", s.process.name()),
-            x_label: "time (s)".into(),
-            y_label: "recovery factor".into(),
-            x_range: None,
-            y_range: Some((0.0, 1.0)),
-            series: vec![Series {
-                label: "displaced fluid recovered".into(),
-                points: samples
-                    .iter()
-                    .map(|x| (x.time, recovery_factor(s0, x.saturation_0)))
-                    .collect(),
-                style: Style::Line,
-            }],
-        };
-        write_plot(&rec, &s.output.join("recovery"))?;
+    let end_point = displaced.as_ref().and(samples.last()).map(|last| EndPoint {
+        saturation_wetting: sw(last),
+        wetting_displaced: wet == 1,
+        kr_invading: last.kr[0],
+    });
+    let kr = KrCurves {
+        process: s.process.name().into(),
+        points,
+        end_point,
+        crossing: outcome.kr_crossing,
+        log: s.kr_log,
+        status,
+    };
+    write_figure(&kr_figure(&kr), &s.output.join("kr"))?;
+    if let Some(d) = displaced {
+        let points = samples
+            .iter()
+            .zip(&d.pore_volumes_injected)
+            .map(|(x, &pvi)| (pvi, recovery_factor(d.initial_resident, x.saturation_0)))
+            .collect();
+        let figure = recovery_figure(s.process.name(), points, status);
+        write_figure(&figure, &s.output.join("recovery"))?;
     }
     Ok(())
 }
