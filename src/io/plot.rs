@@ -63,18 +63,8 @@ pub enum Mark {
     Point { at: (f64, f64), label: String },
 }
 
-/// Where a panel's legend sits.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Corner {
-    #[default]
-    UpperRight,
-    UpperMiddle,
-    UpperLeft,
-    LowerRight,
-    LowerLeft,
-}
-
-/// One set of axes with its series and marks.
+/// One set of axes with its series and marks; the legend goes where it covers the fewest of
+/// them.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Panel {
     pub x: Axis,
@@ -82,7 +72,6 @@ pub struct Panel {
     /// Coloured in order from a fixed palette.
     pub series: Vec<Series>,
     pub marks: Vec<Mark>,
-    pub legend: Corner,
 }
 
 /// A titled figure of panels stacked top to bottom, [`WIDTH`] px wide and
@@ -369,21 +358,79 @@ where
         ))?;
     }
     if panel.series.iter().any(|s| !s.label.is_empty()) {
+        let frac = |v: f64, r: &Range<f64>, log: bool| {
+            if log {
+                (v / r.start).ln() / (r.end / r.start).ln()
+            } else {
+                (v - r.start) / (r.end - r.start)
+            }
+        };
+        let at = |(x, y): (f64, f64)| (frac(x, &xr, panel.x.log), frac(y, &yr, panel.y.log));
         chart
             .configure_series_labels()
-            .position(match panel.legend {
-                Corner::UpperRight => SeriesLabelPosition::UpperRight,
-                Corner::UpperMiddle => SeriesLabelPosition::UpperMiddle,
-                Corner::UpperLeft => SeriesLabelPosition::UpperLeft,
-                Corner::LowerRight => SeriesLabelPosition::LowerRight,
-                Corner::LowerLeft => SeriesLabelPosition::LowerLeft,
-            })
+            .position(legend_position(panel, at))
             .label_font((FAMILY, LABEL_PX))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(160, 160, 160))
             .draw()?;
     }
     Ok(())
+}
+
+/// The legend's place: of the six spots along the top and bottom edges (a third of the width,
+/// a quarter of the height each), the one that covers the fewest drawn points, a mark's label
+/// counting as many points. `at` maps data to axis fractions (0 to 1 inside the panel).
+fn legend_position(panel: &Panel, at: impl Fn((f64, f64)) -> (f64, f64)) -> SeriesLabelPosition {
+    const LABEL_WEIGHT: usize = 50;
+    let mut covered: Vec<((f64, f64), usize)> = panel
+        .series
+        .iter()
+        .flat_map(|s| &s.points)
+        .map(|&p| (at(p), 1))
+        .collect();
+    for mark in &panel.marks {
+        let (x, y) = match mark {
+            Mark::Vertical { x, .. } => (at((*x, f64::NAN)).0, 1.0),
+            Mark::Horizontal { y, .. } => (0.0, at((f64::NAN, *y)).1),
+            Mark::Point { at: p, .. } => at(*p),
+        };
+        // The label runs about a quarter of the width from its anchor, to either side.
+        for dx in [-0.25, 0.0, 0.25] {
+            covered.push(((x + dx, y), LABEL_WEIGHT));
+        }
+    }
+    use SeriesLabelPosition::*;
+    let spots = [
+        (UpperRight, 2, true),
+        (UpperLeft, 0, true),
+        (UpperMiddle, 1, true),
+        (LowerRight, 2, false),
+        (LowerLeft, 0, false),
+        (LowerMiddle, 1, false),
+    ];
+    let cost = |&(_, column, upper): &(SeriesLabelPosition, i32, bool)| -> usize {
+        let x0 = f64::from(column) / 3.0;
+        covered
+            .iter()
+            .filter(|((x, y), _)| {
+                (x0..=x0 + 1.0 / 3.0).contains(x) && if upper { *y >= 0.75 } else { *y <= 0.25 }
+            })
+            .map(|(_, w)| w)
+            .sum()
+    };
+    // The first spot of least cost (`min_by_key` would keep the last).
+    let best =
+        spots.iter().map(cost).enumerate().fold(
+            (0, usize::MAX),
+            |b, (i, c)| {
+                if c < b.1 {
+                    (i, c)
+                } else {
+                    b
+                }
+            },
+        );
+    spots.into_iter().nth(best.0).expect("six spots").0
 }
 
 /// Whether a vertical mark at `x` is labelled on its left: on the side towards the nearer
@@ -468,7 +515,6 @@ mod tests {
                     x: 0.2,
                     label: "S_wr".into(),
                 }],
-                legend: Corner::UpperMiddle,
             }],
         }
     }
@@ -560,7 +606,6 @@ mod tests {
                         label: "far".into(),
                     },
                 ],
-                ..Panel::default()
             }],
         };
         let svg = figure.to_svg().unwrap();
@@ -624,6 +669,37 @@ mod tests {
         assert_eq!(decades([1.0].into_iter()), (1.0, 10.0));
         let log = axis("", Some((0.0, 1.0)), true);
         assert_eq!(range(&log, [0.05, 0.5].into_iter()), 1e-2..1.0);
+    }
+
+    #[test]
+    fn legend_goes_where_it_covers_the_fewest_points_and_labels() {
+        let unit = |p: (f64, f64)| p;
+        let rising = Panel {
+            series: vec![series(
+                "a",
+                (0..=10)
+                    .map(|i| (i as f64 / 10.0, i as f64 / 10.0))
+                    .collect(),
+                Style::Line,
+            )],
+            ..Panel::default()
+        };
+        // A rising line fills the upper right and lower left: the upper left is free.
+        assert!(matches!(
+            legend_position(&rising, unit),
+            SeriesLabelPosition::UpperLeft
+        ));
+        let mut labelled = rising.clone();
+        labelled.marks.push(Mark::Vertical {
+            x: 0.1,
+            label: "S_wr".into(),
+        });
+        labelled.series[0].points.retain(|p| p.0 < 0.6);
+        // The upper left now holds a label; the upper right is empty.
+        assert!(matches!(
+            legend_position(&labelled, unit),
+            SeriesLabelPosition::UpperRight
+        ));
     }
 
     #[test]

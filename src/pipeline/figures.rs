@@ -2,7 +2,7 @@
 //! recovery curves of `porekit relperm`, the convergence history of `porekit flow`.
 
 use crate::analysis::relperm::KrCrossing;
-use crate::io::plot::{Axis, Corner, Figure, Mark, Panel, Series, Style};
+use crate::io::plot::{Axis, Figure, Mark, Panel, Series, Style};
 use crate::math::Real;
 
 /// How a run ended, as a figure title states it.
@@ -111,7 +111,6 @@ pub fn kr_figure(c: &KrCurves) -> Figure {
             },
             series: vec![curve("kr_w", |p| p.1), curve("kr_nw", |p| p.2)],
             marks,
-            legend: Corner::UpperMiddle,
         }],
     }
 }
@@ -138,7 +137,6 @@ pub fn recovery_figure(process: &str, points: Vec<(Real, Real)>, status: RunStat
                 style: Style::LineMarkers,
             }],
             marks: Vec::new(),
-            legend: Corner::LowerRight,
         }],
     }
 }
@@ -177,7 +175,6 @@ pub fn steady_convergence_figure(
             y: tolerance,
             label: tolerance_label(tolerance),
         }],
-        legend: Corner::UpperRight,
     }];
     let k: Vec<(Real, Real)> = history
         .iter()
@@ -193,7 +190,6 @@ pub fn steady_convergence_figure(
                 style: Style::Line,
             }],
             marks: Vec::new(),
-            legend: Corner::LowerRight,
         });
     }
     Figure {
@@ -241,7 +237,6 @@ pub fn lagrangian_convergence_figure(
                 style: Style::Line,
             }],
             marks,
-            legend: Corner::LowerRight,
         }],
     }
 }
