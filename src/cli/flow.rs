@@ -1,6 +1,7 @@
 //! `porekit flow` arguments. Every flag has a config-file key of the same name.
 
-use super::{flags_over_config, positive};
+use super::choices::{DensityMethodArg, DriveAxis, SolverArg};
+use super::{flags_over_config, positive, Origin, Renamed};
 use crate::pipeline::flow::{FlowSettings, SteadySpec};
 use crate::solvers::params::{DensityMethod, Sweeps};
 use crate::solvers::plan::RunSpec;
@@ -19,60 +20,63 @@ pub struct FlowArgs {
     /// Output directory (flow.json, history.csv, state.h5, flow.vtu).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// Drive axis x|y|z, or `all` for the permeability tensor; default: the scene's flow axis.
-    #[arg(long)]
-    pub axis: Option<String>,
+    /// Drive axis, or every periodic axis for the permeability tensor. Default: the scene's
+    /// flow axis.
+    #[arg(long, value_enum, ignore_case = true)]
+    pub axis: Option<DriveAxis>,
     /// TOML file whose keys are these flags' names.
     #[arg(long)]
     #[serde(skip)]
     pub config: Option<PathBuf>,
-    /// `steady` (particles frozen, the steady Stokes system solved directly) or `lagrangian`
-    /// (weakly compressible SPH in time); default steady when the expected pore Reynolds
-    /// number is below 1.
-    #[arg(long)]
-    pub solver: Option<String>,
-    /// Convergence: for the steady solver the relative residual of the scaled system
-    /// (default 1e-4); for the Lagrangian one the relative change of the flow rate over one
-    /// window (default 1e-4).
-    #[arg(long)]
+    /// Flow solver. Default: steady when the expected pore Reynolds number is below 1, else
+    /// lagrangian.
+    #[arg(long, value_enum, ignore_case = true)]
+    pub solver: Option<SolverArg>,
+    /// Convergence: for the steady solver the relative residual of the scaled system, for
+    /// the Lagrangian one the relative change of the flow rate over one window
+    /// [default: 0.0001]
+    #[arg(long, value_name = "T")]
     pub tolerance: Option<f64>,
-    /// Lagrangian step cap; default 2e6.
-    #[arg(long)]
+    /// Lagrangian solver: step cap [default: 2000000]
+    #[arg(long, value_name = "N")]
     pub max_steps: Option<usize>,
-    /// Steady solver: cap on operator applications; default 20000.
-    #[arg(long)]
+    /// Steady solver: cap on operator applications [default: 20000]
+    #[arg(long, value_name = "N")]
     pub max_iterations: Option<usize>,
     /// Steady solver: GMRES restart length (memory: restart + 1 vectors of (dim + 1)
-    /// values per fluid particle; BiCGSTAB instead beyond 1 GiB); default 150.
-    #[arg(long)]
+    /// values per fluid particle; BiCGSTAB instead beyond 1 GiB) [default: 150]
+    #[arg(long, value_name = "N")]
     pub restart: Option<usize>,
-    /// Fluid density (kg/m^3); default 1000 (water).
-    #[arg(long)]
+    /// Fluid density (kg/m^3), water's [default: 1000]
+    #[arg(long, value_name = "KG_M3")]
     pub density: Option<f64>,
-    /// Dynamic viscosity (Pa s); default 1e-3 (water).
-    #[arg(long)]
+    /// Fluid dynamic viscosity (Pa s), water's [default: 0.001]
+    #[arg(long, value_name = "PA_S")]
     pub viscosity: Option<f64>,
-    /// Body acceleration along the axis (m/s^2); default: chosen for a pore Reynolds number of 0.01.
-    #[arg(long)]
+    /// Body acceleration along the axis (m/s^2). Default: chosen for the pore Reynolds
+    /// number --reynolds.
+    #[arg(long, value_name = "M_S2")]
     pub acceleration: Option<f64>,
-    /// Target pore Reynolds number for the automatic drive; default 0.01.
-    #[arg(long)]
+    /// Target pore Reynolds number for the automatic drive [default: 0.01]
+    #[arg(long, value_name = "RE")]
     pub reynolds: Option<f64>,
-    /// Sound speed (m/s); default from Morris et al.'s rules.
-    #[arg(long)]
+    /// Sound speed (m/s). Default: from Morris et al.'s rules.
+    #[arg(long, value_name = "M_S")]
     pub sound_speed: Option<f64>,
-    /// Background pressure as a fraction of rho c^2; default 0.05 above Re 1, else 0.
-    #[arg(long)]
+    /// Background pressure as a fraction of rho c^2, in [0, 1]. Default: 0.05 above pore
+    /// Reynolds number 1, else 0.
+    #[arg(long, value_name = "FRACTION")]
     pub background_pressure: Option<f64>,
-    /// Number density by `continuity` (default) or `summation`.
-    #[arg(long)]
-    pub density_method: Option<String>,
-    /// Sweeps over the pairs per step: 1 (density lagged half a step) or 2; default 1 where
-    /// stable (cell Reynolds number c h / nu <= 2.5), else 2.
-    #[arg(long)]
+    /// Lagrangian solver: how the number density is computed [default: continuity]
+    #[arg(long, value_enum, ignore_case = true)]
+    pub density_method: Option<DensityMethodArg>,
+    /// Lagrangian solver: sweeps over the pairs per step, 1 (density lagged half a step) or
+    /// 2. Default: 1 where stable (cell Reynolds number c h / nu <= 2.5), else 2.
+    #[arg(long, value_name = "1|2")]
     pub sweeps: Option<u32>,
-    /// Particle-shifting coefficient (0 disables; 0.5 slows the long-run drift on curved walls); default 0.
-    #[arg(long)]
+    /// Lagrangian solver: particle-shifting coefficient in [0, 1] (0 disables; 0.5 slows
+    /// the long-run drift on curved walls) [default: 0]
+    #[arg(long, value_name = "C")]
     pub shifting: Option<f64>,
     /// Write the final velocity field as flow.vtu (flow-<axis>.vtu with --axis all).
     #[arg(long)]
@@ -84,9 +88,16 @@ pub struct FlowArgs {
     #[arg(long)]
     #[serde(default)]
     pub resume: bool,
-    /// Steady solver: wall seconds between checkpoints (0: at every GMRES restart); default 300.
-    #[arg(long)]
+    /// Steady solver: wall seconds between checkpoints (0: at every GMRES restart)
+    /// [default: 300]
+    #[arg(long, value_name = "SECONDS")]
     pub checkpoint_every: Option<f64>,
+}
+
+impl Renamed for FlowArgs {
+    fn move_renamed(&mut self, _: &Origin) -> anyhow::Result<()> {
+        Ok(())
+    }
 }
 
 impl FlowArgs {
@@ -134,23 +145,16 @@ impl FlowArgs {
             }
             steady.restart = r;
         }
-        let solver = match a.solver.as_deref() {
-            None => None,
-            Some("steady") => Some(FlowSolverKind::Steady),
-            Some("lagrangian") => Some(FlowSolverKind::Lagrangian),
-            Some(other) => bail!("--solver must be steady or lagrangian, got {other:?}"),
-        };
+        let solver = a.solver.map(FlowSolverKind::from);
         if let Some(m) = a.max_steps {
             if m == 0 {
                 bail!("--max-steps must be at least 1, got {m}");
             }
             spec.max_steps = m;
         }
-        spec.density_method = match a.density_method.as_deref() {
-            None | Some("continuity") => DensityMethod::Continuity,
-            Some("summation") => DensityMethod::Summation,
-            Some(other) => bail!("--density-method must be continuity or summation, got {other:?}"),
-        };
+        spec.density_method = a
+            .density_method
+            .map_or(DensityMethod::Continuity, DensityMethod::from);
         spec.sweeps = match a.sweeps {
             None => None,
             Some(1) => Some(Sweeps::One),
@@ -170,7 +174,7 @@ impl FlowArgs {
         Ok(FlowSettings {
             scene: self.scene.clone(),
             output,
-            axis: a.axis.clone(),
+            axis: a.axis.map(String::from),
             spec,
             solver,
             steady,

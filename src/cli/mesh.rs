@@ -1,7 +1,8 @@
 //! `porekit mesh` arguments. Every flag has a config-file key of the same name
 //! (`--voxel-size` <-> `voxel-size = ...`); flags override the file.
 
-use super::flags_over_config;
+use super::choices::{ArrayAxesArg, AxisArg, DtypeArg, EndianArg, KernelArg, LateralArg};
+use super::{flags_over_config, rename, Origin, Renamed};
 use crate::io::image::{ArrayAxes, Endian, RawLayout};
 use crate::kernel::KernelKind;
 use crate::math::Axis;
@@ -33,70 +34,136 @@ pub struct MeshArgs {
     /// Output scene (HDF5).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// Also write the scene as VTU for ParaView.
-    #[arg(long)]
-    pub vtk: Option<PathBuf>,
+    /// Also write the scene as VTU for ParaView: at PATH, or without one beside the output
+    /// (scene.vtu for -o scene.h5). Config key: `vtk = true` or `vtk = "PATH"`.
+    #[arg(long, value_name = "PATH", num_args = 0..=1, default_missing_value = "",
+          value_parser = parse_vtk)]
+    #[serde(default, with = "vtk_key", skip_serializing_if = "Option::is_none")]
+    pub vtk: Option<VtkOutput>,
     /// Voxel edge length (m). Default: from the file (ImageJ TIFF, .vti Spacing, NRRD,
     /// MetaImage); the flag wins when both are there.
-    #[arg(long)]
+    #[arg(long, value_name = "M")]
     pub voxel_size: Option<f64>,
     /// Value that is solid, every other value pore (repeatable). Default: bool volumes
     /// True = pore; numeric volumes must be binary, 0 = pore and the other value solid.
-    #[arg(long = "solid-value", allow_negative_numbers = true)]
+    #[arg(long = "solid-value", value_name = "N", allow_negative_numbers = true)]
     #[serde(default)]
     pub solid_value: Vec<i64>,
     /// Value that is pore, every other value solid (repeatable); e.g. 1 for a 0/1 image
     /// written by porespy.
-    #[arg(long = "pore-value", allow_negative_numbers = true)]
+    #[arg(long = "pore-value", value_name = "N", allow_negative_numbers = true)]
     #[serde(default)]
     pub pore_value: Vec<i64>,
     /// Values above T are solid, values at or below T pore (grey-level images).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
     pub threshold: Option<f64>,
-    /// Axes of a .npy, HDF5 or NetCDF array: xyz (im[x, y, z], porespy; default) or zyx
-    /// (im[z, y, x], as tifffile and SimpleITK arrays are).
-    #[arg(long)]
-    pub array_axes: Option<String>,
-    /// Crop in voxels: x0:x1,y0:y1[,z0:z1] (half-open).
-    #[arg(long)]
+    /// Axes of a .npy, HDF5 or NetCDF array [default: xyz]
+    #[arg(long, value_enum, ignore_case = true)]
+    pub array_axes: Option<ArrayAxesArg>,
+    /// Crop in voxels, half-open ranges.
+    #[arg(long, value_name = "x0:x1,y0:y1[,z0:z1]")]
     pub crop: Option<String>,
-    /// Raw image dimensions X,Y[,Z].
-    #[arg(long)]
+    /// Raw image dimensions (a raw file needs them).
+    #[arg(long, value_name = "X,Y[,Z]")]
     pub dims: Option<String>,
-    /// Raw sample type: bool, u8, u16, u32, u64, i8, i16, i32, i64, f32, f64; default u8.
-    #[arg(long)]
-    pub dtype: Option<String>,
-    /// Raw byte order: little (default) or big.
-    #[arg(long)]
-    pub endian: Option<String>,
-    /// Particles per voxel (spacing = voxel / K^(1/dim)); default 1.
-    #[arg(long)]
+    /// Raw image sample type [default: u8]
+    #[arg(long, value_enum, ignore_case = true)]
+    pub dtype: Option<DtypeArg>,
+    /// Raw image byte order [default: little]
+    #[arg(long, value_enum, ignore_case = true)]
+    pub endian: Option<EndianArg>,
+    /// Particles per voxel (spacing = voxel / K^(1/dim)) [default: 1]
+    #[arg(long, value_name = "K")]
     pub particles_per_voxel: Option<f64>,
-    /// Walls outside the image on the lateral axes, or periodic lateral axes; default walls.
-    #[arg(long)]
-    pub lateral: Option<String>,
-    /// Flow axis x|y|z; default x.
-    #[arg(long)]
-    pub flow_axis: Option<String>,
-    /// Pure-fluid layers added at both flow-axis ends; default kernel reach for images, 0 for packings.
-    #[arg(long)]
+    /// Lateral (non-flow) axes: walls outside the image, or periodic [default: walls]
+    #[arg(long, value_enum, ignore_case = true)]
+    pub lateral: Option<LateralArg>,
+    /// Flow axis [default: x]
+    #[arg(long, value_enum, ignore_case = true)]
+    pub axis: Option<AxisArg>,
+    /// Old name of --axis.
+    #[arg(long, value_enum, ignore_case = true, hide = true)]
+    pub flow_axis: Option<AxisArg>,
+    /// Pure-fluid layers added at both flow-axis ends. Default: kernel reach for images, 0
+    /// for packings.
+    #[arg(long, value_name = "N")]
     pub buffer: Option<usize>,
-    /// Smoothing kernel: wendland-c2 (default), quintic, cubic.
-    #[arg(long)]
-    pub kernel: Option<String>,
-    /// Smoothing length over particle spacing; default 1.3 (Wendland C2, cubic), 1.0 (quintic).
-    #[arg(long)]
+    /// Smoothing kernel [default: wendland-c2]
+    #[arg(long, value_enum, ignore_case = true)]
+    pub kernel: Option<KernelArg>,
+    /// Smoothing length over particle spacing, in (0.5, 3]. Default: 1.3 (wendland-c2,
+    /// cubic), 1.0 (quintic).
+    #[arg(long, value_name = "RATIO")]
     pub smoothing_ratio: Option<f64>,
     /// Passes of a binomial filter applied to the image's signed distance: rounds staircases
-    /// but shrinks convex grains by about passes/(2 R) voxels; default 0.
-    #[arg(long)]
+    /// but shrinks convex grains by about passes/(2 R) voxels [default: 0]
+    #[arg(long, value_name = "PASSES")]
     pub smooth: Option<usize>,
-    /// Relaxation iteration cap; default 200 (0 disables relaxation).
-    #[arg(long)]
+    /// Relaxation iteration cap (0 disables relaxation) [default: 200]
+    #[arg(long, value_name = "N")]
     pub relax_iterations: Option<usize>,
-    /// Relaxation stops when the RMS particle step falls below this many spacings; default 2e-3.
-    #[arg(long)]
+    /// Relaxation stops when the RMS particle step falls below this many spacings
+    /// [default: 0.002]
+    #[arg(long, value_name = "T")]
     pub relax_tolerance: Option<f64>,
+}
+
+/// Where `--vtk` writes the scene's VTU.
+#[derive(Clone, Debug, PartialEq)]
+pub enum VtkOutput {
+    /// The output's path with the extension .vtu (`--vtk` alone, `vtk = true`).
+    BesideOutput,
+    /// This path (`--vtk PATH`, `vtk = "PATH"`).
+    At(PathBuf),
+}
+
+/// `--vtk`'s value: empty (the flag alone) or a path.
+fn parse_vtk(text: &str) -> Result<VtkOutput, String> {
+    Ok(if text.is_empty() {
+        VtkOutput::BesideOutput
+    } else {
+        VtkOutput::At(PathBuf::from(text))
+    })
+}
+
+/// The config key `vtk`: `true` (beside the output), `false` (none) or a path.
+mod vtk_key {
+    use super::VtkOutput;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    use std::path::PathBuf;
+
+    #[derive(Serialize, Deserialize)]
+    #[serde(untagged)]
+    enum Key {
+        Switch(bool),
+        Path(PathBuf),
+    }
+
+    pub fn serialize<S: Serializer>(v: &Option<VtkOutput>, s: S) -> Result<S::Ok, S::Error> {
+        match v {
+            None => s.serialize_none(),
+            Some(VtkOutput::BesideOutput) => Key::Switch(true).serialize(s),
+            Some(VtkOutput::At(p)) => Key::Path(p.clone()).serialize(s),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<VtkOutput>, D::Error> {
+        Ok(match Key::deserialize(d)? {
+            Key::Switch(false) => None,
+            Key::Switch(true) => Some(VtkOutput::BesideOutput),
+            Key::Path(p) => Some(VtkOutput::At(p)),
+        })
+    }
+}
+
+impl Renamed for MeshArgs {
+    fn move_renamed(&mut self, origin: &Origin) -> anyhow::Result<()> {
+        rename(
+            origin,
+            ("--flow-axis", &mut self.flow_axis),
+            ("--axis", &mut self.axis),
+        )
+    }
 }
 
 impl MeshArgs {
@@ -117,26 +184,17 @@ impl MeshArgs {
                         bail!("--voxel-size must be a positive length in metres, got {v}");
                     }
                 }
-                let raw = match (&a.dims, &a.dtype, &a.endian) {
+                let raw = match (&a.dims, a.dtype, a.endian) {
                     (Some(d), t, e) => Some(RawLayout {
                         dims: parse_list(d, "--dims")?,
-                        dtype: parse_dtype(t.as_deref().unwrap_or("u8"))?,
-                        endian: match e.as_deref() {
-                            None => Endian::Little,
-                            Some(e) => Endian::parse(e).with_context(|| {
-                                format!("--endian must be little or big, got {e:?}")
-                            })?,
-                        },
+                        dtype: t.map_or(SampleType::U8, SampleType::from),
+                        endian: e.map_or(Endian::Little, Endian::from),
                     }),
                     (None, Some(_), _) => bail!("--dtype needs --dims (raw images only)"),
                     (None, None, Some(_)) => bail!("--endian needs --dims (raw images only)"),
                     (None, None, None) => None,
                 };
-                let array_axes = match a.array_axes.as_deref() {
-                    None => ArrayAxes::Xyz,
-                    Some(t) => ArrayAxes::parse(t)
-                        .with_context(|| format!("--array-axes must be xyz or zyx, got {t:?}"))?,
-                };
+                let array_axes = a.array_axes.map_or(ArrayAxes::Xyz, ArrayAxes::from);
                 let crop = a.crop.as_deref().map(parse_crop).transpose()?;
                 let ppv = a.particles_per_voxel.unwrap_or(1.0);
                 if !(ppv.is_finite() && ppv > 0.0) {
@@ -153,17 +211,8 @@ impl MeshArgs {
                 }
             }
         };
-        let lateral = match a.lateral.as_deref().unwrap_or("walls") {
-            "walls" => Lateral::Walls,
-            "periodic" => Lateral::Periodic,
-            other => bail!("--lateral must be walls or periodic, got {other:?}"),
-        };
-        let kernel = match &a.kernel {
-            None => KernelKind::WendlandC2,
-            Some(k) => KernelKind::parse(k).with_context(|| {
-                format!("--kernel must be wendland-c2, quintic or cubic, got {k:?}")
-            })?,
-        };
+        let lateral = a.lateral.map_or(Lateral::Walls, Lateral::from);
+        let kernel = a.kernel.map_or(KernelKind::WendlandC2, KernelKind::from);
         let smoothing_ratio = a
             .smoothing_ratio
             .unwrap_or(if kernel == KernelKind::Quintic {
@@ -174,11 +223,18 @@ impl MeshArgs {
         if !(smoothing_ratio > 0.5 && smoothing_ratio <= 3.0) {
             bail!("--smoothing-ratio must lie in (0.5, 3], got {smoothing_ratio}");
         }
-        let flow_axis = match a.flow_axis.as_deref() {
-            None => Axis::X,
-            Some(text) => Axis::parse(text)
-                .with_context(|| format!("--flow-axis must be x, y or z, got {text:?}"))?,
+        let flow_axis = a.axis.map_or(Axis::X, Axis::from);
+        let vtk = match &a.vtk {
+            None => None,
+            Some(VtkOutput::At(path)) => Some(path.clone()),
+            Some(VtkOutput::BesideOutput) => Some(output.with_extension("vtu")),
         };
+        if vtk.as_ref() == Some(&output) {
+            bail!(
+                "--vtk would write {} over the scene: give -o a .h5 name or --vtk PATH",
+                output.display()
+            );
+        }
         let relax_tolerance = a.relax_tolerance.unwrap_or(2e-3);
         if !(relax_tolerance > 0.0 && relax_tolerance < 1.0) {
             bail!("--relax-tolerance must lie in (0, 1), got {relax_tolerance}");
@@ -186,7 +242,7 @@ impl MeshArgs {
         Ok(MeshSettings {
             input,
             output,
-            vtk: a.vtk.clone(),
+            vtk,
             lateral,
             flow_axis,
             buffer: a.buffer,
@@ -209,11 +265,6 @@ fn parse_list(text: &str, flag: &str) -> anyhow::Result<Vec<usize>> {
         bail!("{flag} needs 2 or 3 positive sizes, got {text:?}");
     }
     Ok(v)
-}
-
-fn parse_dtype(text: &str) -> anyhow::Result<SampleType> {
-    SampleType::parse(text)
-        .with_context(|| format!("--dtype must be one of {}, got {text:?}", SampleType::NAMES))
 }
 
 /// The one segmentation rule the flags ask for, if any; two rules at once are an error.

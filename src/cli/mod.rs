@@ -1,6 +1,7 @@
 //! Command line: clap argument structs per subcommand, turned into pipeline calls.
 //! Nothing numeric lives here.
 
+mod choices;
 mod flow;
 mod mesh;
 mod relperm;
@@ -27,8 +28,8 @@ pub struct Cli {
     /// Only warnings and errors.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
     pub quiet: bool,
-    /// Worker threads (default: all cores).
-    #[arg(long, global = true)]
+    /// Worker threads; default: one per core (or RAYON_NUM_THREADS).
+    #[arg(long, global = true, value_name = "N")]
     pub threads: Option<usize>,
     #[command(subcommand)]
     pub command: Command,
@@ -46,10 +47,13 @@ pub enum Command {
     /// residual saturation, recovery factor (relperm.json, relperm.csv, plots).
     #[command(allow_negative_numbers = true)]
     Relperm(Box<RelpermCommand>),
-    /// Print a summary of a scene or state file.
+    /// Print a summary of a scene or state file: dimension, particle counts, spacing,
+    /// smoothing length, kernel, domain, periodic axes, voxel size, porosity, flow axis and
+    /// buffer layers.
     Info {
+        /// Scene (`porekit mesh`) or state file (`state.h5`), HDF5.
         file: PathBuf,
-        /// Machine-readable JSON instead of text.
+        /// Machine-readable JSON on stdout instead of text.
         #[arg(long)]
         json: bool,
     },
@@ -58,9 +62,11 @@ pub enum Command {
     /// OUT_<field>.npy per field, indexed [x, y, z]), OUT.tif (one OUT_<field>.tif stack
     /// per scalar).
     Export {
+        /// Scene (`porekit mesh`) or state file (`state.h5`), HDF5.
         file: PathBuf,
-        /// Output file; its extension picks the format.
-        #[arg(short, long)]
+        /// Output file; its extension picks the format: .vtu, .vti, .npy or .tif. Needed
+        /// unless --grid is given.
+        #[arg(short, long, value_name = "OUT")]
         output: Option<PathBuf>,
         /// Fields on the voxel grid (velocity, speed, pressure, phase, solid); without -o,
         /// FILE with the extension .vti.
@@ -90,21 +96,76 @@ pub struct RelpermCommand {
 ///
 /// The merge goes key by key over the serialised settings, so it serves every subcommand's
 /// arguments: a flag counts as given unless it holds what clap leaves for an absent flag
-/// (`None`, `false`, an empty list). Fields the config cannot set (`#[serde(skip)]`, such as
-/// `config` itself) come back at their default; the caller keeps its own.
+/// (`None`, `false`, an empty list). That is why the flags keep `Option`s and their help
+/// states the default: a clap default would count as given and hide the config's value.
+/// Fields the config cannot set (`#[serde(skip)]`, such as `config` itself) come back at
+/// their default; the caller keeps its own. Old spellings of renamed flags and keys are moved
+/// onto the new names first, on each side, with a warning.
 fn flags_over_config<T>(flags: &T, cfg: Option<&std::path::Path>) -> anyhow::Result<T>
 where
-    T: Clone + serde::Serialize + serde::de::DeserializeOwned,
+    T: Clone + serde::Serialize + serde::de::DeserializeOwned + Renamed,
 {
     use anyhow::Context;
+    let mut flags = flags.clone();
+    flags.move_renamed(&Origin::Flags)?;
     let Some(cfg) = cfg else {
-        return Ok(flags.clone());
+        return Ok(flags);
     };
     let text = std::fs::read_to_string(cfg)
         .with_context(|| format!("cannot read config file {}", cfg.display()))?;
-    let file: T =
+    let mut file: T =
         toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
-    merge(flags, &file)
+    file.move_renamed(&Origin::Config(cfg))?;
+    merge(&flags, &file)
+}
+
+/// Where a setting came from, for the deprecation warnings.
+enum Origin<'a> {
+    Flags,
+    Config(&'a std::path::Path),
+}
+
+/// Arguments that still accept the old names of renamed flags (hidden fields that parse the
+/// old flag and config key).
+trait Renamed {
+    /// Move every old-name value onto its new name, warning on stderr for each.
+    fn move_renamed(&mut self, origin: &Origin) -> anyhow::Result<()>;
+}
+
+/// Move the value of the renamed flag `old` (config key without the dashes) onto `new`,
+/// warning that the old name is deprecated. Both given at once is an error: they are the
+/// same setting.
+fn rename<V>(
+    origin: &Origin,
+    (old, old_value): (&str, &mut Option<V>),
+    (new, new_value): (&str, &mut Option<V>),
+) -> anyhow::Result<()> {
+    let Some(value) = old_value.take() else {
+        return Ok(());
+    };
+    let (old_key, new_key) = (old.trim_start_matches('-'), new.trim_start_matches('-'));
+    match origin {
+        Origin::Flags => {
+            crate::warn!("{old} is deprecated; use {new}");
+        }
+        Origin::Config(path) => {
+            crate::warn!(
+                "config file {}: key `{old_key}` is deprecated; use `{new_key}`",
+                path.display()
+            );
+        }
+    }
+    if new_value.is_some() {
+        match origin {
+            Origin::Flags => anyhow::bail!("{old} is the old name of {new}: give only {new}"),
+            Origin::Config(path) => anyhow::bail!(
+                "config file {}: `{old_key}` is the old name of `{new_key}`: give only `{new_key}`",
+                path.display()
+            ),
+        }
+    }
+    *new_value = Some(value);
+    Ok(())
 }
 
 /// `flags` over `file`, key by key (see [`flags_over_config`]).
@@ -200,9 +261,289 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
 
 #[cfg(test)]
 mod tests {
+    use super::{Cli, Command};
+    use clap::{CommandFactory, Parser};
+
     #[test]
     fn clap_definition_is_consistent() {
-        use clap::CommandFactory;
-        super::Cli::command().debug_assert();
+        Cli::command().debug_assert();
+    }
+
+    fn parse(args: &[&str]) -> Cli {
+        Cli::try_parse_from(std::iter::once("porekit").chain(args.iter().copied()))
+            .unwrap_or_else(|e| panic!("{args:?}: {e}"))
+    }
+
+    /// `porekit SUBCOMMAND -h` as the user sees it.
+    fn short_help(sub: &str) -> String {
+        let e = Cli::try_parse_from(["porekit", sub, "-h"]).unwrap_err();
+        assert_eq!(e.kind(), clap::error::ErrorKind::DisplayHelp);
+        e.to_string()
+    }
+
+    /// The help entry of `--flag` in `help`, on one line: the flag's line and its text, which
+    /// clap puts on the next lines when the names are long.
+    fn entry(help: &str, flag: &str) -> String {
+        let start = format!("{flag} ");
+        let mut lines = help
+            .lines()
+            .skip_while(|l| !l.trim_start().starts_with(&start));
+        let first = lines
+            .next()
+            .unwrap_or_else(|| panic!("no {flag} in\n{help}"));
+        let rest = lines.take_while(|l| !l.trim_start().starts_with('-'));
+        std::iter::once(first)
+            .chain(rest)
+            .map(str::trim)
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+
+    #[test]
+    fn help_lists_choices_and_defaults() {
+        let mesh = short_help("mesh");
+        for (flag, shown) in [
+            (
+                "--axis",
+                "Flow axis [default: x] [possible values: x, y, z]",
+            ),
+            (
+                "--kernel",
+                "[default: wendland-c2] [possible values: wendland-c2, quintic, cubic]",
+            ),
+            (
+                "--lateral",
+                "[default: walls] [possible values: walls, periodic]",
+            ),
+            (
+                "--endian",
+                "[default: little] [possible values: little, big]",
+            ),
+            ("--array-axes", "[default: xyz] [possible values: xyz, zyx]"),
+            ("--dtype", "[default: u8] [possible values: bool, u8, u16"),
+            ("--relax-iterations", "[default: 200]"),
+        ] {
+            assert!(entry(&mesh, flag).contains(shown), "{flag}:\n{mesh}");
+        }
+        let flow = short_help("flow");
+        for (flag, shown) in [
+            ("--axis", "[possible values: x, y, z, all]"),
+            ("--solver", "[possible values: steady, lagrangian]"),
+            (
+                "--density-method",
+                "[default: continuity] [possible values: continuity, summation]",
+            ),
+            ("--tolerance", "[default: 0.0001]"),
+            ("--checkpoint-every", "[default: 300]"),
+        ] {
+            assert!(entry(&flow, flag).contains(shown), "{flag}:\n{flow}");
+        }
+        let relperm = short_help("relperm");
+        for (flag, shown) in [
+            (
+                "--process",
+                "[possible values: drainage, imbibition, steady-state]",
+            ),
+            ("--interfacial-tension", "[default: 0.03]"),
+            ("--wetting-density", "[default: 1000]"),
+            ("--frame-every", "[default: 20]"),
+        ] {
+            assert!(entry(&relperm, flag).contains(shown), "{flag}:\n{relperm}");
+        }
+        // The old spellings still parse but are not offered.
+        assert!(!mesh.contains("--flow-axis"), "{mesh}");
+        assert!(!relperm.contains("--sigma"), "{relperm}");
+    }
+
+    /// Every argument of every subcommand, positionals included, says what it is.
+    #[test]
+    fn every_argument_is_documented() {
+        let cli = Cli::command();
+        for sub in cli.get_subcommands() {
+            assert!(sub.get_about().is_some(), "{} has no about", sub.get_name());
+            for arg in sub.get_arguments().filter(|a| !a.is_hide_set()) {
+                assert!(
+                    arg.get_help().is_some(),
+                    "{} {} has no help",
+                    sub.get_name(),
+                    arg.get_id()
+                );
+            }
+        }
+    }
+
+    /// The settings `porekit ARGS` resolves to, as text (the mesh's TOML copy of the flags
+    /// left out: it records how they were spelled).
+    fn resolved(args: &[&str]) -> String {
+        match parse(args).command {
+            Command::Mesh(a) => {
+                let mut s = a.resolve().unwrap();
+                s.source.clear();
+                format!("{s:?}")
+            }
+            Command::Flow(c) => format!("{:?}", c.args.resolve().unwrap()),
+            Command::Relperm(c) => format!("{:?}", c.args.resolve().unwrap()),
+            other => panic!("{other:?} has no settings"),
+        }
+    }
+
+    /// The `[default: V]` of each flag's help is what leaving the flag out gives: giving
+    /// `--flag V` resolves to the same settings.
+    #[test]
+    fn defaults_in_help_are_the_defaults() {
+        let bases: [&[&str]; 3] = [
+            &[
+                "mesh",
+                "--image",
+                "a.raw",
+                "--dims",
+                "4,4",
+                "--voxel-size",
+                "1e-6",
+                "-o",
+                "a.h5",
+            ],
+            &["flow", "a.h5", "-o", "out"],
+            &["relperm", "a.h5", "-o", "out", "--process", "drainage"],
+        ];
+        let mut checked = 0;
+        for base in bases {
+            let without = resolved(base);
+            let cli = Cli::command();
+            let sub = cli.find_subcommand(base[0]).unwrap();
+            for arg in sub.get_arguments() {
+                let help = arg.get_help().map(|h| h.to_string()).unwrap_or_default();
+                let Some((_, rest)) = help.split_once("[default: ") else {
+                    continue;
+                };
+                let value = rest.split_once(']').unwrap().0;
+                let flag = format!("--{}", arg.get_long().unwrap());
+                let mut args = base.to_vec();
+                args.extend([flag.as_str(), value]);
+                assert_eq!(resolved(&args), without, "{flag} {value}");
+                checked += 1;
+            }
+        }
+        assert!(checked >= 25, "only {checked} defaults found in the help");
+    }
+
+    /// A config file in a temporary directory, and the directory (kept alive by the caller).
+    fn config(text: &str) -> (tempfile::TempDir, String) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.toml");
+        std::fs::write(&path, text).unwrap();
+        let path = path.to_str().unwrap().to_string();
+        (dir, path)
+    }
+
+    fn mesh(args: &[&str]) -> anyhow::Result<crate::pipeline::mesh::MeshSettings> {
+        let mut all = vec!["mesh", "--packing", "p.toml", "-o", "scene.h5"];
+        all.extend_from_slice(args);
+        match parse(&all).command {
+            Command::Mesh(a) => a.resolve(),
+            _ => unreachable!(),
+        }
+    }
+
+    fn relperm(args: &[&str]) -> anyhow::Result<crate::pipeline::relperm::RelpermSettings> {
+        let mut all = vec!["relperm", "a.h5", "-o", "out", "--process", "drainage"];
+        all.extend_from_slice(args);
+        match parse(&all).command {
+            Command::Relperm(c) => c.args.resolve(),
+            _ => unreachable!(),
+        }
+    }
+
+    #[test]
+    fn config_overrides_defaults_and_flags_override_config() {
+        use crate::kernel::KernelKind;
+        use crate::math::Axis;
+        let (_dir, cfg) = config("kernel = \"quintic\"\naxis = \"y\"\n");
+        let s = mesh(&["--config", &cfg]).unwrap();
+        assert_eq!((s.kernel, s.flow_axis), (KernelKind::Quintic, Axis::Y));
+        // The kernel-dependent default follows the config's kernel.
+        assert_eq!(s.smoothing_ratio, 1.0);
+        let s = mesh(&["--config", &cfg, "--kernel", "cubic", "--axis", "z"]).unwrap();
+        assert_eq!((s.kernel, s.flow_axis), (KernelKind::Cubic, Axis::Z));
+        assert_eq!(s.smoothing_ratio, 1.3);
+        let s = mesh(&[]).unwrap();
+        assert_eq!((s.kernel, s.flow_axis), (KernelKind::WendlandC2, Axis::X));
+
+        let (_dir, bad) = config("kernel = \"gauss\"\n");
+        let e = format!("{:#}", mesh(&["--config", &bad]).unwrap_err());
+        assert!(e.contains("run.toml") && e.contains("gauss"), "{e}");
+    }
+
+    #[test]
+    fn old_flag_names_still_set_the_value() {
+        use crate::math::Axis;
+        assert_eq!(mesh(&["--flow-axis", "y"]).unwrap().flow_axis, Axis::Y);
+        let e = mesh(&["--flow-axis", "y", "--axis", "z"]).unwrap_err();
+        assert!(e.to_string().contains("give only --axis"), "{e}");
+        // An old key in the config file, and the flag over it.
+        let (_dir, cfg) = config("flow-axis = \"z\"\n");
+        assert_eq!(mesh(&["--config", &cfg]).unwrap().flow_axis, Axis::Z);
+        let s = mesh(&["--config", &cfg, "--axis", "y"]).unwrap();
+        assert_eq!(s.flow_axis, Axis::Y);
+        // The scene records the new name only.
+        assert!(s.source.contains("axis = \"y\"") && !s.source.contains("flow-axis"));
+
+        assert_eq!(relperm(&["--sigma", "2.5"]).unwrap().sigma, 2.5);
+        assert_eq!(
+            relperm(&["--interfacial-tension", "2.5"]).unwrap().sigma,
+            2.5
+        );
+        assert_eq!(relperm(&[]).unwrap().sigma, 0.03);
+        let (_dir, cfg) = config("sigma = 4.0\n");
+        assert_eq!(relperm(&["--config", &cfg]).unwrap().sigma, 4.0);
+        let (_dir, both) = config("sigma = 4.0\ninterfacial-tension = 5.0\n");
+        let e = format!("{:#}", relperm(&["--config", &both]).unwrap_err());
+        assert!(
+            e.contains("run.toml") && e.contains("interfacial-tension"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn choices_accept_other_case_and_old_spellings() {
+        use crate::math::Axis;
+        assert_eq!(mesh(&["--axis", "Y"]).unwrap().flow_axis, Axis::Y);
+        assert_eq!(mesh(&["--axis", "2"]).unwrap().flow_axis, Axis::Z);
+        let e = Cli::try_parse_from(["porekit", "mesh", "--packing", "p", "--axis", "w"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("'w'") && e.contains("possible values: x, y, z"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn vtk_beside_the_scene_or_at_a_path() {
+        use std::path::PathBuf;
+        assert_eq!(mesh(&[]).unwrap().vtk, None);
+        let beside = Some(PathBuf::from("scene.vtu"));
+        assert_eq!(mesh(&["--vtk"]).unwrap().vtk, beside);
+        let at = Some(PathBuf::from("view/a.vtu"));
+        assert_eq!(mesh(&["--vtk", "view/a.vtu"]).unwrap().vtk, at);
+        // A switch before another flag takes no value from it.
+        assert_eq!(mesh(&["--vtk", "--axis", "y"]).unwrap().vtk, beside);
+        for (text, want) in [
+            ("vtk = true", beside),
+            ("vtk = false", None),
+            ("vtk = \"view/a.vtu\"", at),
+        ] {
+            let (_dir, cfg) = config(text);
+            assert_eq!(mesh(&["--config", &cfg]).unwrap().vtk, want, "{text}");
+        }
+        let e = parse(&["mesh", "--packing", "p.toml", "-o", "scene.vtu", "--vtk"]);
+        let Command::Mesh(a) = e.command else {
+            unreachable!()
+        };
+        assert!(a
+            .resolve()
+            .unwrap_err()
+            .to_string()
+            .contains("over the scene"));
     }
 }

@@ -1,6 +1,7 @@
 //! `porekit relperm` arguments. Every flag has a config-file key of the same name.
 
-use super::{flags_over_config, positive};
+use super::choices::ProcessArg;
+use super::{flags_over_config, positive, rename, Origin, Renamed};
 use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use crate::physics::Fluid;
 use crate::pipeline::relperm::{Process, RelpermSettings};
@@ -18,55 +19,61 @@ pub struct RelpermArgs {
     /// Output directory (relperm.json, relperm.csv, kr.png/svg, recovery.png/svg, state.h5).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// drainage (non-wetting fluid invades) | imbibition (wetting fluid invades) | steady-state.
-    #[arg(long)]
-    pub process: Option<String>,
+    /// The experiment (required, on the command line or in the config file).
+    #[arg(long, value_enum, ignore_case = true)]
+    pub process: Option<ProcessArg>,
     /// Static contact angle (deg), through the invading fluid (through the wetting fluid for
-    /// steady-state); default 130 drainage, 50 imbibition and steady-state.
-    #[arg(long)]
+    /// steady-state). Default: 130 for drainage, 50 for imbibition and steady-state.
+    #[arg(long, value_name = "DEG")]
     pub contact_angle: Option<f64>,
-    /// Wetting saturations for steady-state, comma-separated, each in (0, 1); default 0.2,0.4,0.6,0.8.
-    #[arg(long)]
+    /// Steady-state: wetting saturations, comma-separated, each in (0, 1)
+    /// [default: 0.2,0.4,0.6,0.8]
+    #[arg(long, value_name = "S1,S2,...")]
     pub saturations: Option<String>,
     /// TOML file whose keys are these flags' names.
     #[arg(long)]
     #[serde(skip)]
     pub config: Option<PathBuf>,
-    /// Interfacial tension (N/m); default 0.03 (water-oil).
-    #[arg(long)]
+    /// Interfacial tension (N/m), water-oil's [default: 0.03]
+    #[arg(long, value_name = "N_PER_M")]
+    pub interfacial_tension: Option<f64>,
+    /// Old name of --interfacial-tension.
+    #[arg(long, value_name = "N_PER_M", hide = true)]
     pub sigma: Option<f64>,
-    /// Wetting fluid density (kg/m^3); default 1000 (water).
-    #[arg(long)]
+    /// Wetting fluid density (kg/m^3), water's [default: 1000]
+    #[arg(long, value_name = "KG_M3")]
     pub wetting_density: Option<f64>,
-    /// Wetting fluid viscosity (Pa s); default 1e-3 (water).
-    #[arg(long)]
+    /// Wetting fluid dynamic viscosity (Pa s), water's [default: 0.001]
+    #[arg(long, value_name = "PA_S")]
     pub wetting_viscosity: Option<f64>,
-    /// Non-wetting fluid density (kg/m^3); default 500 (density ratio 2, as the
-    /// drainage/imbibition paper).
-    #[arg(long)]
+    /// Non-wetting fluid density (kg/m^3); density ratio 2, as the drainage/imbibition
+    /// paper [default: 500]
+    #[arg(long, value_name = "KG_M3")]
     pub nonwetting_density: Option<f64>,
-    /// Non-wetting fluid viscosity (Pa s); default 5e-4 (viscosity ratio 2, as the
-    /// drainage/imbibition paper).
-    #[arg(long)]
+    /// Non-wetting fluid dynamic viscosity (Pa s); viscosity ratio 2, as the
+    /// drainage/imbibition paper [default: 0.0005]
+    #[arg(long, value_name = "PA_S")]
     pub nonwetting_viscosity: Option<f64>,
-    /// Body acceleration along the flow axis (m/s^2); default: from --capillary-number.
-    #[arg(long)]
+    /// Body acceleration along the flow axis (m/s^2). Default: from --capillary-number.
+    #[arg(long, value_name = "M_S2")]
     pub acceleration: Option<f64>,
-    /// Capillary number mu U / sigma of the invading fluid for the automatic drive; default 0.01.
-    #[arg(long)]
+    /// Capillary number mu U / sigma of the invading fluid for the automatic drive
+    /// [default: 0.01]
+    #[arg(long, value_name = "CA")]
     pub capillary_number: Option<f64>,
-    /// Single-phase permeability of the scene (m^2), e.g. from `porekit flow`; default: measured first.
-    #[arg(long)]
+    /// Single-phase permeability of the scene (m^2), e.g. from `porekit flow`. Default:
+    /// measured first.
+    #[arg(long, value_name = "M2")]
     pub permeability: Option<f64>,
-    /// Displacement: saturation change per window that counts as steady (default 1e-3);
-    /// steady-state: relative change of the phase fluxes (default 1e-3).
-    #[arg(long)]
+    /// Displacement: saturation change per window that counts as steady; steady-state:
+    /// relative change of the phase fluxes [default: 0.001]
+    #[arg(long, value_name = "T")]
     pub tolerance: Option<f64>,
-    /// Step cap (per saturation for steady-state); default 2e6.
-    #[arg(long)]
+    /// Step cap (per saturation for steady-state) [default: 2000000]
+    #[arg(long, value_name = "N")]
     pub max_steps: Option<usize>,
-    /// Pair-force cutoff in particle spacings; default 5.
-    #[arg(long)]
+    /// Pair-force cutoff in particle spacings, at least 2 [default: 5]
+    #[arg(long, value_name = "SPACINGS")]
     pub pair_cutoff: Option<f64>,
     /// Write the fields (phase, velocity, pressure, number density) as a .pvd series
     /// (series.pvd, series/*.vtu): displacements over time, steady-state one frame per
@@ -74,9 +81,19 @@ pub struct RelpermArgs {
     #[arg(long)]
     #[serde(default)]
     pub vtk: bool,
-    /// Displacements with --vtk: a frame every N samples (N >= 1); default 20.
-    #[arg(long)]
+    /// Displacements with --vtk: a frame every N samples (N >= 1) [default: 20]
+    #[arg(long, value_name = "N")]
     pub frame_every: Option<usize>,
+}
+
+impl Renamed for RelpermArgs {
+    fn move_renamed(&mut self, origin: &Origin) -> anyhow::Result<()> {
+        rename(
+            origin,
+            ("--sigma", &mut self.sigma),
+            ("--interfacial-tension", &mut self.interfacial_tension),
+        )
+    }
 }
 
 impl RelpermArgs {
@@ -86,13 +103,8 @@ impl RelpermArgs {
             .output
             .clone()
             .context("no output directory: give -o DIR")?;
-        let process = match a.process.as_deref() {
-            Some("drainage") => Process::Drainage,
-            Some("imbibition") => Process::Imbibition,
-            Some("steady-state") => Process::SteadyState,
-            Some(other) => {
-                bail!("--process must be drainage, imbibition or steady-state, got {other:?}")
-            }
+        let process = match a.process {
+            Some(p) => Process::from(p),
             None => bail!("no process: give --process drainage|imbibition|steady-state"),
         };
         let or_default = |flag: &str, v: Option<f64>, default: f64| -> anyhow::Result<f64> {
@@ -167,7 +179,7 @@ impl RelpermArgs {
                 density: or_default("nonwetting-density", a.nonwetting_density, 500.0)?,
                 viscosity: or_default("nonwetting-viscosity", a.nonwetting_viscosity, 5e-4)?,
             },
-            sigma: or_default("sigma", a.sigma, 0.03)?,
+            sigma: or_default("interfacial-tension", a.interfacial_tension, 0.03)?,
             contact_angle_deg: theta,
             saturations,
             acceleration: positive("acceleration", a.acceleration)?,

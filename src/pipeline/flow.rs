@@ -248,7 +248,7 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     for &a in &axes {
         if !scene.domain.periodic[a] {
             bail!(
-                "{}: the scene is not periodic along {} (walls there), so no body-force flow can be driven along it; mesh with --lateral periodic or --flow-axis {}",
+                "{}: the scene is not periodic along {} (walls there), so no body-force flow can be driven along it; mesh with --lateral periodic or --axis {}",
                 s.scene.display(),
                 axis_name(a),
                 axis_name(a)

@@ -216,7 +216,7 @@ fn layout<const D: usize>(
 ) -> anyhow::Result<Layout<D>> {
     if s.flow_axis.index() >= D {
         bail!(
-            "--flow-axis must be one of {} for a {D}D input, got \"{}\"",
+            "--axis must be one of {} for a {D}D input, got \"{}\"",
             Axis::names_in(D),
             s.flow_axis
         );
