@@ -623,6 +623,70 @@ fn vtk_output_and_export() {
     check_vtu(&exported, n);
 }
 
+/// `--vtk` without a path writes the VTU beside the scene, under the scene's name.
+#[test]
+fn vtk_switch_writes_beside_the_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("disks.png");
+    write_png(&png, &disks_2d()).unwrap();
+    let info = mesh_ok(
+        dir.path(),
+        "rock",
+        &["--image", s(&png), "--voxel-size", VOXEL_ARG, "--vtk"],
+    );
+    let n = u(&info, "particles_fluid") + u(&info, "particles_solid");
+    check_vtu(&dir.path().join("rock.vtu"), n);
+}
+
+/// The old spelling of a renamed flag or config key still works and says once, on stderr,
+/// what to write instead; the new spelling says nothing.
+#[test]
+fn deprecated_flow_axis_warns_and_is_honoured() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("disks.png");
+    write_png(&png, &disks_2d()).unwrap();
+    let warning = "warning: --flow-axis is deprecated; use --axis";
+    for (name, flag, warns) in [("old", "--flow-axis", true), ("new", "--axis", false)] {
+        let out = dir.path().join(format!("{name}.h5"));
+        let o = mesh(&[
+            "--image",
+            s(&png),
+            "--voxel-size",
+            VOXEL_ARG,
+            flag,
+            "y",
+            "-o",
+            s(&out),
+        ]);
+        assert_ok(&o);
+        let err = String::from_utf8_lossy(&o.stderr);
+        let count = if warns { 1 } else { 0 };
+        assert_eq!(err.matches(warning).count(), count, "{}", describe(&o));
+        assert!(warns || !err.contains("deprecated"), "{}", describe(&o));
+        assert_eq!(info_json(&out)["flow_axis"], "y");
+    }
+    let cfg = dir.path().join("run.toml");
+    let out = dir.path().join("config.h5");
+    std::fs::write(
+        &cfg,
+        format!(
+            "image = {:?}\nvoxel-size = 1e-5\nflow-axis = \"y\"\noutput = {:?}\n",
+            s(&png),
+            s(&out)
+        ),
+    )
+    .unwrap();
+    let o = mesh(&["--config", s(&cfg)]);
+    assert_ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("run.toml: key `flow-axis` is deprecated; use `axis`"),
+        "{}",
+        describe(&o)
+    );
+    assert_eq!(info_json(&out)["flow_axis"], "y");
+}
+
 /// Both VTU writers (`mesh --vtk` and `export`) should emit a complete XML document.
 #[test]
 fn vtu_starts_with_xml_declaration() {
@@ -1298,5 +1362,33 @@ fn help() {
             text.contains(flag),
             "porekit mesh --help does not mention {flag}:\n{text}"
         );
+    }
+    // Choices and constant defaults are listed in each stage's help.
+    for (sub, needles) in [
+        ("mesh", &["[default: x]", "[possible values: x, y, z]"][..]),
+        (
+            "flow",
+            &["[possible values: steady, lagrangian]", "[default: 1000]"][..],
+        ),
+        (
+            "relperm",
+            &[
+                "[possible values: drainage, imbibition, steady-state]",
+                "[default: 0.03]",
+            ][..],
+        ),
+    ] {
+        let o = porekit(&[sub, "-h"]);
+        assert_ok(&o);
+        let text = String::from_utf8_lossy(&o.stdout);
+        for n in needles {
+            assert!(text.contains(n), "porekit {sub} -h lacks {n:?}:\n{text}");
+        }
+    }
+    for sub in ["info", "export"] {
+        let o = porekit(&[sub, "--help"]);
+        assert_ok(&o);
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(text.contains("<FILE>") && text.contains("Scene"), "{text}");
     }
 }

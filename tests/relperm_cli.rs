@@ -290,3 +290,29 @@ fn bad_input_exits_1_naming_field_and_value() {
         &["--contact-angle 40", "drainage"],
     );
 }
+
+/// `--sigma` is the old name of `--interfacial-tension`: it warns once and still parses (the
+/// run then stops at the missing scene, after the flags are read).
+#[test]
+fn deprecated_sigma_warns() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("missing.h5");
+    let out = dir.path().join("out");
+    for (flag, warns) in [("--sigma", true), ("--interfacial-tension", false)] {
+        let o = porekit(&[
+            "relperm",
+            missing.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--process",
+            "drainage",
+            flag,
+            "0.05",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains("missing.h5"), "{err}");
+        let warning = "warning: --sigma is deprecated; use --interfacial-tension";
+        assert_eq!(err.matches(warning).count(), usize::from(warns), "{err}");
+    }
+}
