@@ -17,8 +17,8 @@ STEPS ?= 50000
 # on this scene (reduced units); passed so the three runs do not each measure it again.
 K     ?= 0.27074
 G     ?= 0.5887
-WATER_WETS  := --sigma 5.5 --wetting-density 1 --wetting-viscosity 1 --nonwetting-density 0.5 --nonwetting-viscosity 0.5
-OIL_WETS    := --sigma 5.5 --wetting-density 0.5 --wetting-viscosity 0.5 --nonwetting-density 1 --nonwetting-viscosity 1
+WATER_WETS  := --interfacial-tension 5.5 --wetting-density 1 --wetting-viscosity 1 --nonwetting-density 0.5 --nonwetting-viscosity 0.5
+OIL_WETS    := --interfacial-tension 5.5 --wetting-density 0.5 --wetting-viscosity 0.5 --nonwetting-density 1 --nonwetting-viscosity 1
 RUN   = $(PK) --threads 1 relperm $(OUT)/pack.h5 --permeability $(K) --max-steps $(STEPS)
 
 # The cost comparison: threads, steps per run, interleaved repetitions.
