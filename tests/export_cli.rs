@@ -11,12 +11,7 @@ mod common;
 use common::porekit;
 
 fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "porekit failed ({:?}): {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
+    common::assert_ok(o);
 }
 
 /// Image 16 x 12 x 14 (x fastest): walls at y < 2 and y >= 10, a ball of radius 3.5 at

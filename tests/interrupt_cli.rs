@@ -4,7 +4,6 @@
 
 mod common;
 
-use porekit::io::image::{write_png, RawImage};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -16,28 +15,7 @@ fn s(p: &Path) -> &str {
 
 /// A 32 x 32 periodic image with two solid disks, meshed into `dir/scene.h5`.
 fn scene(dir: &Path) -> PathBuf {
-    let n = 32;
-    let data = (0..n * n)
-        .map(|k| {
-            let (x, y) = ((k % n) as f64 + 0.5, (k / n) as f64 + 0.5);
-            let disk = |cx: f64, cy: f64, r: f64| (x - cx).powi(2) + (y - cy).powi(2) < r * r;
-            if disk(10.0, 12.0, 6.0) || disk(24.0, 22.0, 5.0) {
-                255
-            } else {
-                0
-            }
-        })
-        .collect();
-    let image = dir.join("disks.png");
-    let img = RawImage {
-        dims: vec![n, n],
-        data,
-        bits: 8,
-    };
-    write_png(&image, &img).unwrap();
-    let scene = dir.join("scene.h5");
-    common::mesh_periodic_image(&image, &scene);
-    scene
+    common::disks_scene(dir, 32, &[(10.0, 12.0, 6.0), (24.0, 22.0, 5.0)]).1
 }
 
 fn spawn(args: &[&str]) -> Child {

@@ -5,7 +5,6 @@
 
 mod common;
 
-use porekit::io::image::{write_png, RawImage};
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
@@ -19,27 +18,7 @@ fn s(p: &Path) -> &str {
 
 /// A 24 x 24 periodic image with one solid disk, meshed into `dir/scene.h5`.
 fn small_scene(dir: &Path) -> (PathBuf, PathBuf) {
-    let n = 24;
-    let data = (0..n * n)
-        .map(|k| {
-            let (x, y) = ((k % n) as f64 + 0.5 - 12.0, (k / n) as f64 + 0.5 - 12.0);
-            if x * x + y * y < 36.0 {
-                255
-            } else {
-                0
-            }
-        })
-        .collect();
-    let image = dir.join("disk.png");
-    let img = RawImage {
-        dims: vec![n, n],
-        data,
-        bits: 8,
-    };
-    write_png(&image, &img).unwrap();
-    let scene = dir.join("scene.h5");
-    common::mesh_periodic_image(&image, &scene);
-    (image, scene)
+    common::disks_scene(dir, 24, &[(12.0, 12.0, 6.0)])
 }
 
 /// Exit 1 (bad input, not a panic or a numerical failure) with every needle in the message.
@@ -95,7 +74,7 @@ fn an_output_that_is_an_input_is_refused_and_the_input_kept() {
         "no scene may be written when its VTK output cannot be"
     );
     // The same file through another path.
-    let dotted = dir.path().join(".").join("disk.png");
+    let dotted = dir.path().join(".").join(image.file_name().unwrap());
     assert_refused(&mesh(&["-o", s(&dotted)]), &["input"]);
     assert_refused(
         &common::porekit(&["export", s(&scene), "-o", s(&scene)]),

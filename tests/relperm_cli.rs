@@ -9,12 +9,7 @@ mod common;
 use common::porekit;
 
 fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "porekit failed ({:?}): {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
+    common::assert_ok(o);
 }
 
 fn scene(dir: &Path, buffer: usize) -> String {

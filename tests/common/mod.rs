@@ -144,3 +144,45 @@ pub fn channel_scene(dir: &std::path::Path, buffer: usize) -> String {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     out.to_str().unwrap().to_string()
 }
+
+/// Assert that porekit exited 0, showing its code and stderr otherwise.
+pub fn assert_ok(o: &std::process::Output) {
+    assert!(
+        o.status.success(),
+        "porekit failed ({:?}): {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// An `n x n` periodic PNG with solid disks `(cx, cy, r)` (pixels), meshed with
+/// [`mesh_periodic_image`]: returns the image and the scene paths in `dir`.
+pub fn disks_scene(
+    dir: &std::path::Path,
+    n: usize,
+    disks: &[(f64, f64, f64)],
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    let data = (0..n * n)
+        .map(|k| {
+            let (x, y) = ((k % n) as f64 + 0.5, (k / n) as f64 + 0.5);
+            let solid = disks
+                .iter()
+                .any(|&(cx, cy, r)| (x - cx).powi(2) + (y - cy).powi(2) < r * r);
+            if solid {
+                255
+            } else {
+                0
+            }
+        })
+        .collect();
+    let image = dir.join("disks.png");
+    let img = porekit::io::image::RawImage {
+        dims: vec![n, n],
+        data,
+        bits: 8,
+    };
+    porekit::io::image::write_png(&image, &img).unwrap();
+    let scene = dir.join("scene.h5");
+    mesh_periodic_image(&image, &scene);
+    (image, scene)
+}

@@ -183,6 +183,18 @@ fn unitless_spacing(spacing: [f64; 3], dim: usize, from: &str) -> Option<VoxelSi
 }
 
 /// Lower-case extension of `path` ("" if none).
+/// Field `name` of a text header (NRRD, MetaImage), or an error naming the file and field.
+fn header_field<'a>(
+    fields: &'a std::collections::HashMap<String, String>,
+    name: &str,
+    path: &Path,
+) -> Result<&'a str, IoError> {
+    fields
+        .get(name)
+        .map(String::as_str)
+        .ok_or_else(|| IoError::format(path, format!("header has no `{name}` field")))
+}
+
 fn extension(path: &Path) -> String {
     path.extension()
         .and_then(|e| e.to_str())

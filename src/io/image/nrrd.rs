@@ -88,12 +88,7 @@ fn vector(text: &str) -> Option<Vec<f64>> {
 pub(super) fn read_nrrd(path: &Path) -> Result<(Voxels, usize, Option<VoxelSize>), IoError> {
     let bytes = std::fs::read(path).map_err(|e| IoError::read(path, e))?;
     let (fields, data_at) = parse_header(&bytes, path)?;
-    let field = |name: &str| {
-        fields
-            .get(name)
-            .map(String::as_str)
-            .ok_or_else(|| IoError::format(path, format!("header has no `{name}` field")))
-    };
+    let field = |name: &str| super::header_field(&fields, name, path);
     let ty_name = field("type")?;
     let dtype = sample_type(ty_name)
         .ok_or_else(|| IoError::format(path, format!("type `{ty_name}` is not supported")))?;
