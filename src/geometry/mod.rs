@@ -132,8 +132,14 @@ impl<const D: usize> LevelSet<D> for SceneGeometry<'_, D> {
         let x = self.domain.wrap(*x);
         let a = self.flow_axis;
         let (s0, s1) = self.sample_range;
-        // Positive in the buffers, negative inside the sample slab.
-        let outside_slab = (s0 - x[a]).max(x[a] - s1);
+        // Positive in the buffers, negative inside the sample slab. A sample that fills the
+        // periodic flow axis has no slab ends: its faces join its own periodic image.
+        let fills_axis = s0 <= self.domain.min[a] && s1 >= self.domain.max[a];
+        let outside_slab = if fills_axis {
+            Real::NEG_INFINITY
+        } else {
+            (s0 - x[a]).max(x[a] - s1)
+        };
         let mut phi = if outside_slab > 0.0 {
             outside_slab.max(self.sample.distance(&x))
         } else {
@@ -213,5 +219,40 @@ mod tests {
         assert!((ls.distance(&x) - (1.87 - 2.3)).abs() < 1e-12);
         let n = ls.normal(&x);
         assert!((n[0] - 1.0).abs() < 1e-12 && n[1].abs() < 1e-12);
+    }
+
+    /// A slit sample (pore for y < 2, solid above) that fills a periodic box along x: the
+    /// box's x faces are no surfaces, so a solid point beside them keeps the distance and
+    /// normal of the slit wall.
+    #[test]
+    fn sample_filling_the_periodic_flow_axis_has_no_faces() {
+        let dims = [8, 6];
+        let values = (0..dims[1])
+            .flat_map(|j| (0..dims[0]).map(move |_| 2.0 - (j as Real + 0.5)))
+            .collect();
+        let sample = GridLevelSet::<2> {
+            origin: Vector::<2>::zeros(),
+            cell: 1.0,
+            dims,
+            periodic: [true; 2],
+            values,
+        };
+        let domain = crate::math::Domain::new(
+            Vector::<2>::zeros(),
+            Vector::<2>::new(8.0, 6.0),
+            [true; 2],
+        );
+        let geometry = SceneGeometry {
+            sample: &sample,
+            domain,
+            flow_axis: 0,
+            sample_range: (0.0, 8.0),
+        };
+        for x in [0.1, 0.5, 4.0, 7.5, 7.9] {
+            let p = Vector::<2>::new(x, 2.5);
+            assert!((geometry.distance(&p) + 0.5).abs() < 1e-12, "x = {x}");
+            let n = geometry.normal(&p);
+            assert!(n[0].abs() < 1e-9 && (n[1] + 1.0).abs() < 1e-9, "x = {x}: {n:?}");
+        }
     }
 }
