@@ -137,9 +137,67 @@ pub fn steady_state_kr_warnings(kr: [Real; 2], sw: Real, fluids: &[Fluid; 2]) ->
         .collect()
 }
 
+/// Least rise of the invading phase's saturation (a fraction of the pore volume) for a
+/// displacement to count as having displaced anything.
+pub const MIN_INVASION: Real = 0.01;
+
+/// Largest factor between the capillary number a run reached and the one asked for that
+/// still counts as the asked one.
+pub const CAPILLARY_NUMBER_FACTOR: Real = 2.0;
+
+/// Why a run whose saturation settled must still not claim convergence: the invading phase
+/// rose by only `invasion` of the pore volume (displacements; `None` for steady state), or the
+/// capillary number reached is more than [`CAPILLARY_NUMBER_FACTOR`] away from `target`
+/// (`None` when the drive was given as an acceleration). Empty when neither holds.
+pub fn convergence_shortfalls(
+    invasion: Option<Real>,
+    target: Option<Real>,
+    reached: Real,
+) -> Vec<String> {
+    let mut out = Vec::new();
+    if let Some(rise) = invasion {
+        if !(rise >= MIN_INVASION) {
+            out.push(format!(
+                "the invading fluid took up only {rise:.4} of the pore volume (less than \
+                 {MIN_INVASION}): nothing was displaced; raise --capillary-number or --max-steps"
+            ));
+        }
+    }
+    if let Some(target) = target {
+        let factor = reached / target;
+        if !(factor <= CAPILLARY_NUMBER_FACTOR && factor >= 1.0 / CAPILLARY_NUMBER_FACTOR) {
+            out.push(format!(
+                "the capillary number reached, {reached:.3e}, is {factor:.3} times the one asked \
+                 (--capillary-number {target:.3e})"
+            ));
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn convergence_shortfalls_name_no_invasion_and_a_missed_capillary_number() {
+        assert!(convergence_shortfalls(Some(0.3), Some(1e-3), 1.5e-3).is_empty());
+        assert!(convergence_shortfalls(None, None, 0.0).is_empty());
+        let none_in = convergence_shortfalls(Some(0.002), None, 1.0);
+        assert_eq!(none_in.len(), 1, "{none_in:?}");
+        assert!(none_in[0].contains("0.0020"), "{none_in:?}");
+        // 2.9e-2 reached of 10 asked; 7e-6 of 1e-3; both factors beyond 2.
+        for (reached, target) in [(2.9e-2, 10.0), (7e-6, 1e-3), (2.01, 1.0), (0.49, 1.0)] {
+            let w = convergence_shortfalls(None, Some(target), reached);
+            assert_eq!(w.len(), 1, "{reached} of {target}: {w:?}");
+            assert!(w[0].contains("capillary number"), "{w:?}");
+        }
+        // A NaN anywhere is a shortfall, never a pass.
+        assert_eq!(
+            convergence_shortfalls(Some(Real::NAN), Some(1.0), Real::NAN).len(),
+            2
+        );
+    }
 
     #[test]
     fn crossing_interpolates_between_the_points_around_it() {

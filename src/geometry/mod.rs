@@ -237,11 +237,8 @@ mod tests {
             periodic: [true; 2],
             values,
         };
-        let domain = crate::math::Domain::new(
-            Vector::<2>::zeros(),
-            Vector::<2>::new(8.0, 6.0),
-            [true; 2],
-        );
+        let domain =
+            crate::math::Domain::new(Vector::<2>::zeros(), Vector::<2>::new(8.0, 6.0), [true; 2]);
         let geometry = SceneGeometry {
             sample: &sample,
             domain,
@@ -252,7 +249,10 @@ mod tests {
             let p = Vector::<2>::new(x, 2.5);
             assert!((geometry.distance(&p) + 0.5).abs() < 1e-12, "x = {x}");
             let n = geometry.normal(&p);
-            assert!(n[0].abs() < 1e-9 && (n[1] + 1.0).abs() < 1e-9, "x = {x}: {n:?}");
+            assert!(
+                n[0].abs() < 1e-9 && (n[1] + 1.0).abs() < 1e-9,
+                "x = {x}: {n:?}"
+            );
         }
     }
 }

@@ -2,8 +2,8 @@
 //! recovery factor (relperm.json, relperm.csv, kr and recovery plots, optional .pvd series).
 
 use crate::analysis::relperm::{
-    displacement_kr_warnings, kr_crossings, pore_volumes_injected, recovery_factor,
-    steady_state_kr_warnings, wetting_saturation, KrCrossing,
+    convergence_shortfalls, displacement_kr_warnings, kr_crossings, pore_volumes_injected,
+    recovery_factor, steady_state_kr_warnings, wetting_saturation, KrCrossing,
 };
 use crate::analysis::{darcy_permeability, millidarcy, Section};
 use crate::io::plot::write_figure;
@@ -483,8 +483,17 @@ fn displacement<const D: usize>(
         &ctl,
     )?;
     let total_pore_velocity = (last.flux[0] + last.flux[1]) / porosity;
+    let capillary_number = fluids[0].viscosity * total_pore_velocity.abs() / s.sigma;
+    let capillary_number_target = s.acceleration.is_none().then_some(s.capillary_number);
     let kr: Vec<[Real; 2]> = samples.iter().map(|x| x.kr).collect();
-    let warnings = displacement_kr_warnings(&kr, &fluids);
+    let mut warnings = displacement_kr_warnings(&kr, &fluids);
+    let shortfalls = convergence_shortfalls(
+        Some(last.saturation_0 - samples[0].saturation_0),
+        capillary_number_target,
+        capillary_number,
+    );
+    let converged = outcome.converged && shortfalls.is_empty();
+    warnings.extend(shortfalls);
     for w in &warnings {
         warn!("{w}");
     }
@@ -508,7 +517,7 @@ fn displacement<const D: usize>(
     log_crossing(&kr_crossing);
     let n_fluid = scene.particles.n_fluid;
     let by_process = ProcessResult::Displacement(DisplacementResult {
-        capillary_number_target: s.acceleration.is_none().then_some(s.capillary_number),
+        capillary_number_target,
         initial_saturation: wetting_saturation(1.0 - initial_resident, wet),
         residual_saturation: residual,
         residual_phase: if wet == 1 { "wetting" } else { "nonwetting" },
@@ -529,9 +538,9 @@ fn displacement<const D: usize>(
             / start.elapsed().as_secs_f64(),
     });
     let outcome = Outcome {
-        capillary_number: fluids[0].viscosity * total_pore_velocity.abs() / s.sigma,
+        capillary_number,
         kr_crossing,
-        converged: outcome.converged,
+        converged,
         interrupted: outcome.interrupted,
         warnings,
     };
@@ -613,7 +622,12 @@ fn steady_state<const D: usize>(
                 .into());
             }
         };
-        all_converged &= out.converged;
+        // The total mobility, so the capillary number, varies with the saturation by design:
+        // steady-state points are not held to the asked one.
+        let capillary_number =
+            fluids[1].viscosity * ((out.flux[0] + out.flux[1]) / porosity).abs() / s.sigma;
+        let converged = out.converged;
+        all_converged &= converged;
         if let Some(frames) = &mut frames {
             add_frame_at(frames, sw, &solver);
         }
@@ -628,7 +642,7 @@ fn steady_state<const D: usize>(
             out.kr[0],
             out.kr[1],
             solver.steps,
-            if out.converged { "" } else { ", NOT converged" }
+            if converged { "" } else { ", NOT converged" }
         );
         points.push(SteadyStatePoint {
             saturation_wetting: sat,
@@ -636,11 +650,10 @@ fn steady_state<const D: usize>(
             kr_nonwetting: out.kr[1],
             flux_wetting_m_per_s: out.flux[0],
             flux_nonwetting_m_per_s: out.flux[1],
-            converged: out.converged,
+            converged,
             steps: solver.steps,
             step_wall_s: solver.timings,
-            capillary_number: fluids[1].viscosity * ((out.flux[0] + out.flux[1]) / porosity).abs()
-                / s.sigma,
+            capillary_number,
         });
         samples.push(TwoPhaseSample {
             step: solver.steps,
