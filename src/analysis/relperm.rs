@@ -156,7 +156,7 @@ pub fn convergence_shortfalls(
 ) -> Vec<String> {
     let mut out = Vec::new();
     if let Some(rise) = invasion {
-        if !(rise >= MIN_INVASION) {
+        if rise.is_nan() || rise < MIN_INVASION {
             out.push(format!(
                 "the invading fluid took up only {rise:.4} of the pore volume (less than \
                  {MIN_INVASION}): nothing was displaced; raise --capillary-number or --max-steps"
@@ -165,7 +165,7 @@ pub fn convergence_shortfalls(
     }
     if let Some(target) = target {
         let factor = reached / target;
-        if !(factor <= CAPILLARY_NUMBER_FACTOR && factor >= 1.0 / CAPILLARY_NUMBER_FACTOR) {
+        if !(1.0 / CAPILLARY_NUMBER_FACTOR..=CAPILLARY_NUMBER_FACTOR).contains(&factor) {
             out.push(format!(
                 "the capillary number reached, {reached:.3e}, is {factor:.3} times the one asked \
                  (--capillary-number {target:.3e})"
