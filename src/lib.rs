@@ -26,4 +26,5 @@ pub mod pipeline;
 pub mod scene;
 pub mod seeding;
 pub mod solvers;
+pub mod units;
 pub mod volume;

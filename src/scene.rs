@@ -5,6 +5,7 @@
 use crate::kernel::KernelKind;
 use crate::math::{Domain, Real, Vector};
 use crate::particles::ParticleSet;
+use crate::units::Units;
 use serde::{Deserialize, Serialize};
 
 /// Scene file format version written by this build.
@@ -31,6 +32,9 @@ pub struct Scene<const D: usize> {
     pub buffer_layers: usize,
     /// What the scene was made from, with the parameters used, as TOML text.
     pub source: String,
+    /// The unit system of every length here and of every result computed from the scene
+    /// (the doc comments' "m" is the packing's own length unit in a reduced scene).
+    pub units: Units,
     /// Quality and bookkeeping of the meshing run.
     pub report: MeshReport,
     /// The voxel grid of the source image; `None`: the scene box at the particle spacing

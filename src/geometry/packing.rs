@@ -158,6 +158,9 @@ impl fmt::Display for Arrangement {
 #[derive(Deserialize, Serialize, Clone, Debug)]
 #[serde(deny_unknown_fields)]
 pub struct PackingSpec {
+    /// Unit of every length: `m`, `um`, `mm` or `reduced` (`crate::units`); default reduced.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length_unit: Option<String>,
     /// Number of dimensions, 2 or 3.
     pub dim: usize,
     /// Domain extent per axis (m, or any consistent length unit); the domain is `[0, size]`.

@@ -5,6 +5,8 @@
 //! `smoothing_length` (m), `kernel` (string), `domain_min`, `domain_max` (f64 × dim, m),
 //! `periodic` (u8 × dim), `voxel_size` (m, NaN when the scene is not from an image),
 //! `porosity`, `flow_axis` (u32), `buffer_layers` (u32), `source` (TOML text),
+//! `length_unit` (`m`, or `reduced`: every length and unit label in the scene's own unit;
+//! absent in older files, which are in metres),
 //! `porekit_version`, every field of [`MeshReport`] under its own name (f64 or u64), and the
 //! counts `particles_fluid`, `particles_solid` (u64).
 //!
@@ -18,6 +20,7 @@ use crate::kernel::KernelKind;
 use crate::math::{Domain, Vector};
 use crate::particles::{ParticleSet, KIND_FLUID, KIND_SOLID};
 use crate::scene::{MeshReport, Scene, VoxelGrid, SCENE_VERSION};
+use crate::units::{Units, LENGTH_UNIT_KEY};
 use hdf5::types::{FloatSize, IntSize, TypeDescriptor, VarLenUnicode};
 use std::path::Path;
 
@@ -56,6 +59,7 @@ const CORE_ATTRS: &[&str] = &[
     "grid_voxel_size",
     "grid_origin",
     "grid_image_origin",
+    "length_unit",
 ];
 
 /// Datasets under `/particles` written by [`write_scene`].
@@ -94,12 +98,16 @@ const DATASET_DOCS: &[(&str, &str, &str)] = &[
 /// Legend of `/particles/kind`.
 pub const KIND_LEGEND: &str = "0 fluid, 1 solid";
 
-/// `units` and `description` of the per-particle dataset `name` in a `dim`-D file.
-pub fn dataset_doc(name: &str, dim: usize) -> Option<(String, &'static str)> {
+/// `units` and `description` of the per-particle dataset `name` in a `dim`-D file of a
+/// scene in `system` units.
+pub fn dataset_doc(name: &str, dim: usize, system: Units) -> Option<(String, &'static str)> {
     DATASET_DOCS
         .iter()
         .find(|(n, _, _)| *n == name)
-        .map(|(_, units, description)| (units.replace("{d}", &dim.to_string()), *description))
+        .map(|(_, units, description)| {
+            let label = system.label(units);
+            (label.replace("{d}", &dim.to_string()), *description)
+        })
 }
 
 /// Write `scene` to `path` (atomic: `<path>.tmp`, then rename; the temporary file is removed
@@ -143,7 +151,7 @@ pub fn write_scene_with_fields<const D: usize>(
         field
             .check_len(n, D)
             .map_err(|m| IoError::write(path, format!("field `{name}`: {m}")))?;
-        if dataset_doc(name, D).is_none() {
+        if dataset_doc(name, D, scene.units).is_none() {
             return Err(IoError::write(
                 path,
                 format!(
@@ -163,7 +171,7 @@ pub fn write_scene_with_fields<const D: usize>(
     atomic_write(path, |tmp| {
         let file = hdf5::File::create(tmp).map_err(|e| IoError::write(path, e))?;
         write_contents(&file, scene, attrs, fields).map_err(|e| IoError::write(path, e))?;
-        describe_datasets(&file, D, legends).map_err(|e| IoError::write(path, e))?;
+        describe_datasets(&file, D, scene.units, legends).map_err(|e| IoError::write(path, e))?;
         if !parameters.is_empty() {
             let group = file
                 .create_group("parameters")
@@ -178,6 +186,7 @@ pub fn write_scene_with_fields<const D: usize>(
 fn describe_datasets(
     file: &hdf5::File,
     dim: usize,
+    system: Units,
     legends: &[(&str, &str)],
 ) -> Result<(), String> {
     let group = file
@@ -187,7 +196,7 @@ fn describe_datasets(
         let ds = group
             .dataset(&name)
             .map_err(|e| format!("dataset `particles/{name}`: {e}"))?;
-        let (units, description) = dataset_doc(&name, dim)
+        let (units, description) = dataset_doc(&name, dim, system)
             .ok_or_else(|| format!("dataset `particles/{name}` has no units and description"))?;
         put_str(&ds, "units", &units)?;
         put_str(&ds, "description", description)?;
@@ -260,6 +269,7 @@ fn write_contents<const D: usize>(
         to_u32("buffer_layers", scene.buffer_layers)?,
     )?;
     put_str(file, "source", &scene.source)?;
+    put_str(file, LENGTH_UNIT_KEY, scene.units.name())?;
     put_str(file, "porekit_version", env!("CARGO_PKG_VERSION"))?;
     // Destructured without `..` so that a new report field fails to compile here.
     let MeshReport {
@@ -630,6 +640,12 @@ pub fn read_scene<const D: usize>(path: &Path) -> Result<Scene<D>, IoError> {
     let surface_distance = r.dataset("surface_distance", &[n])?;
     let volumes = r.dataset("volume", &[n])?;
 
+    // Files written before the unit was stored are in metres.
+    let unit_name = match r.file.attr(LENGTH_UNIT_KEY) {
+        Ok(_) => Some(r.string(LENGTH_UNIT_KEY)?),
+        Err(_) => None,
+    };
+    let units = Units::from_attribute(unit_name.as_deref()).map_err(bad)?;
     // Files written before the grid was stored have none: the scene box is used instead.
     let grid = if r.file.attr("grid_dims").is_ok() {
         let dims = r.vec::<u64>("grid_dims", D)?;
@@ -663,6 +679,7 @@ pub fn read_scene<const D: usize>(path: &Path) -> Result<Scene<D>, IoError> {
         flow_axis,
         buffer_layers: r.scalar::<u32>("buffer_layers")? as usize,
         source: r.string("source")?,
+        units,
         report,
         grid,
     };
@@ -797,6 +814,7 @@ mod tests {
             flow_axis: 0,
             buffer_layers: 3,
             source: "[image]\npath = \"rock.tif\"\n".into(),
+            units: if D == 2 { Units::Reduced } else { Units::Si },
             report: MeshReport {
                 relaxation_iterations: 42,
                 relaxation_residual: 1e-4,
@@ -828,6 +846,7 @@ mod tests {
         assert_eq!(a.flow_axis, b.flow_axis);
         assert_eq!(a.buffer_layers, b.buffer_layers);
         assert_eq!(a.source, b.source);
+        assert_eq!(a.units, b.units);
         assert_eq!(a.report, b.report);
         assert_eq!(a.voxel_grid(), b.voxel_grid());
     }
@@ -881,6 +900,50 @@ mod tests {
         write_scene(&path, &scene::<2>()).unwrap();
         let msg = read_scene::<3>(&path).unwrap_err().to_string();
         assert!(msg.contains("s2.h5") && msg.contains("dim"), "{msg}");
+    }
+
+    #[test]
+    fn length_unit_is_stored_and_older_files_read_as_metres() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("reduced.h5");
+        let velocity = vec![0.5; 10];
+        let extras = StateExtras {
+            fields: &[("velocity", FieldRef::Vector(&velocity))],
+            ..StateExtras::default()
+        };
+        write_scene_with_fields(&path, &scene::<2>(), &extras).unwrap();
+        assert_eq!(
+            read_root_attr(&path, "length_unit").unwrap(),
+            AttrValue::Str("reduced".into())
+        );
+        {
+            let f = hdf5::File::open(&path).unwrap();
+            let units = |ds: &str| {
+                read_string_attr(&f.dataset(ds).unwrap().attr("units").unwrap()).unwrap()
+            };
+            assert_eq!(units("particles/velocity"), "length/time");
+            assert_eq!(units("particles/volume"), "length^2");
+            assert_eq!(units("particles/position"), "length");
+        }
+        assert_eq!(read_scene::<2>(&path).unwrap().units, Units::Reduced);
+        // A file without the attribute, as written before it existed, is in metres.
+        hdf5::File::open_rw(&path)
+            .unwrap()
+            .delete_attr("length_unit")
+            .unwrap();
+        assert_eq!(read_scene::<2>(&path).unwrap().units, Units::Si);
+        // An unknown unit is refused by name.
+        write_scene(&path, &scene::<2>()).unwrap();
+        {
+            let f = hdf5::File::open_rw(&path).unwrap();
+            f.delete_attr("length_unit").unwrap();
+            put_str(&f, "length_unit", "furlong").unwrap();
+        }
+        let msg = read_scene::<2>(&path).unwrap_err().to_string();
+        assert!(
+            msg.contains("reduced.h5") && msg.contains("length_unit") && msg.contains("furlong"),
+            "{msg}"
+        );
     }
 
     #[test]
@@ -975,7 +1038,14 @@ mod tests {
             assert_eq!(text("particles/velocity", "units"), "m/s");
             assert_eq!(text("particles/volume", "units"), "m^3");
             assert_eq!(text("particles/surface_distance", "units"), "m");
-            assert_eq!(dataset_doc("number_density", 2).unwrap().0, "m^-2");
+            assert_eq!(
+                dataset_doc("number_density", 2, Units::Si).unwrap().0,
+                "m^-2"
+            );
+            assert_eq!(
+                dataset_doc("number_density", 2, Units::Reduced).unwrap().0,
+                "length^-2"
+            );
             assert_eq!(text("particles/phase", "legend"), "0 water, 1 oil");
             assert_eq!(text("particles/kind", "legend"), KIND_LEGEND);
             for name in f.group("particles").unwrap().member_names().unwrap() {

@@ -286,6 +286,7 @@ mod tests {
             flow_axis: 0,
             buffer_layers: 0,
             source: String::new(),
+            units: Default::default(),
             report: Default::default(),
             grid: None,
         };

@@ -7,6 +7,7 @@ use crate::math::{axis_name, Axis, Domain, Real, Vector};
 use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use crate::scene::VoxelGrid;
 use crate::seeding::{build_scene, MeshParams, RelaxParams};
+use crate::units::{self, LengthUnit, Units};
 use crate::volume::{segment, Segmentation, Segmented, Volume};
 use crate::{info, io, warn};
 use anyhow::{bail, Context};
@@ -80,7 +81,11 @@ pub fn run(s: &MeshSettings) -> anyhow::Result<()> {
             let text = std::fs::read_to_string(file)
                 .with_context(|| format!("cannot read packing file {}", file.display()))?;
             let spec = packing::parse_packing(&text, file)?;
-            crate::with_dim!(spec.dim, mesh_packing(s, &spec, file, &text, start))
+            let unit = units::packing_length_unit(&spec, file, |m| {
+                warn!("{m}");
+            })?;
+            let spec = units::packing_in_metres(spec, unit);
+            crate::with_dim!(spec.dim, mesh_packing(s, &spec, unit, file, &text, start))
         }
     }
 }
@@ -298,6 +303,7 @@ fn mesh_image<const D: usize>(
         &grid,
         porosity,
         Some(image_grid),
+        Units::Si,
         [("read", read_s), ("distance transform", edt_s)],
         start,
     )
@@ -306,6 +312,7 @@ fn mesh_image<const D: usize>(
 fn mesh_packing<const D: usize>(
     s: &MeshSettings,
     spec: &packing::PackingSpec,
+    unit: LengthUnit,
     file: &Path,
     text: &str,
     start: Instant,
@@ -326,11 +333,17 @@ fn mesh_packing<const D: usize>(
     let sample_fraction = size[lay.flow_axis] / lay.domain.lengths()[lay.flow_axis];
     let porosity = pack.porosity * sample_fraction + (1.0 - sample_fraction);
     info!(
-        "packing {}: {} grains, porosity {:.4} (target {:.4})",
+        "packing {}: {} grains, porosity {:.4} (target {:.4}), lengths in {}{}",
         file.display(),
         pack.grains.len(),
         pack.porosity,
-        spec.grains.porosity
+        spec.grains.porosity,
+        unit.name(),
+        match unit {
+            LengthUnit::Micrometre | LengthUnit::Millimetre => ", meshed in metres",
+            LengthUnit::Reduced => " units",
+            LengthUnit::Metre => "",
+        }
     );
     let mut s = s.clone();
     s.source = format!("{}\n[packing]\n{}", s.source, text);
@@ -340,6 +353,7 @@ fn mesh_packing<const D: usize>(
         &shifted,
         porosity,
         None,
+        unit.system(),
         [("read", 0.0), ("packing generation", gen_s)],
         start,
     )
@@ -375,6 +389,7 @@ fn finish<const D: usize>(
     sample: &dyn LevelSet<D>,
     porosity: Real,
     image_grid: Option<VoxelGrid<D>>,
+    units: Units,
     first_timings: [(&str, f64); 2],
     start: Instant,
 ) -> anyhow::Result<()> {
@@ -411,6 +426,7 @@ fn finish<const D: usize>(
     )
     .with_context(|| format!("meshing {input}"))?;
     scene.grid = image_grid;
+    scene.units = units;
     let t = Instant::now();
     io::scene_file::write_scene(&s.output, &scene)?;
     if let Some(vtk) = &s.vtk {
@@ -419,20 +435,22 @@ fn finish<const D: usize>(
     let write_s = t.elapsed().as_secs_f64();
     let r = &scene.report;
     info!(
-        "{}D scene: {} fluid + {} solid particles (spacing {:.4e} m, {} dropped deep solid), porosity {:.4} (connected {:.4})",
+        "{}D scene: {} fluid + {} solid particles (spacing {:.4e} {}, {} dropped deep solid), porosity {:.4} (connected {:.4})",
         D,
         scene.particles.n_fluid,
         scene.particles.n_solid(),
         lay.spacing,
+        units.label("m"),
         r.solid_dropped,
         porosity,
         r.connected_porosity
     );
     if r.fluid_removed_unconnected > 0 {
         info!(
-            "removed {} fluid particles ({:.4e} m^{D}) in pores not connected along {}",
+            "removed {} fluid particles ({:.4e} {}^{D}) in pores not connected along {}",
             r.fluid_removed_unconnected,
             r.volume_removed_unconnected,
+            units.label("m"),
             axis_name(a)
         );
     }

@@ -362,6 +362,7 @@ pub fn build_scene<const D: usize>(
         flow_axis: params.flow_axis,
         buffer_layers,
         source,
+        units: crate::units::Units::Si,
         report: out.report,
         grid: None,
     };
