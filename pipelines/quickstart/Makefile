@@ -11,7 +11,7 @@ SAMPLES := $(ROOT)/samples
 .PHONY: all deps build test test-fast test-validation clean
 all: $(OUT)/pack2d-flow/flow.json $(OUT)/spheres64-flow/flow.json $(OUT)/drain2d/relperm.json
 	@echo; echo "== results"; \
-	for f in $(filter %flow.json,$^); do python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(sys.argv[1], 'k =', '%.4e m^2 = %.4e mD' % (d['permeability_m2'], d['permeability_mD']), 'converged' if d['converged'] else 'NOT converged')" $$f; done; \
+	for f in $(filter %flow.json,$^); do python3 -c "import json,sys; d=json.load(open(sys.argv[1])); k = d['permeability_m2']; print(sys.argv[1], 'k =', '%.4e %s' % (k, d['units']['permeability_m2']), ('= %.4e mD' % d['permeability_mD']) if 'permeability_mD' in d else '', 'converged' if d['converged'] else 'NOT converged')" $$f; done; \
 	python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(sys.argv[1], 'S_w residual =', '%.4f' % d['residual_saturation'], 'recovery =', '%.4f' % d['recovery_factor'], '(short demo run: not converged)' if not d['converged'] else '')" $(OUT)/drain2d/relperm.json
 
 # System library for the hdf5 crate (Debian/Ubuntu).

@@ -6,6 +6,7 @@ use crate::pipeline::flow::{FlowSettings, SteadySpec};
 use crate::solvers::params::{DensityMethod, Sweeps};
 use crate::solvers::plan::RunSpec;
 use crate::solvers::FlowSolverKind;
+use crate::units::Units;
 use anyhow::{bail, Context};
 use clap::Args;
 use serde::{Deserialize, Serialize};
@@ -47,10 +48,10 @@ pub struct FlowArgs {
     /// values per fluid particle; BiCGSTAB instead beyond 1 GiB) [default: 150]
     #[arg(long, value_name = "N")]
     pub restart: Option<usize>,
-    /// Fluid density (kg/m^3), water's [default: 1000]
+    /// Fluid density (kg/m^3), water's; 1 in a reduced-unit scene [default: 1000]
     #[arg(long, value_name = "KG_M3")]
     pub density: Option<f64>,
-    /// Fluid dynamic viscosity (Pa s), water's [default: 0.001]
+    /// Fluid dynamic viscosity (Pa s), water's; 1 in a reduced-unit scene [default: 0.001]
     #[arg(long, value_name = "PA_S")]
     pub viscosity: Option<f64>,
     /// Body acceleration along the axis (m/s^2). Default: chosen for the pore Reynolds
@@ -108,12 +109,10 @@ impl FlowArgs {
             .clone()
             .context("no output directory: give -o DIR")?;
         let mut spec = RunSpec::default();
-        if let Some(v) = positive("density", a.density)? {
-            spec.density = v;
-        }
-        if let Some(v) = positive("viscosity", a.viscosity)? {
-            spec.viscosity = v;
-        }
+        // Water in SI scenes, the reduced fluid in reduced-unit ones.
+        let fluid = || Units::of_scene_file(&self.scene).default_fluids().single;
+        spec.density = positive("density", a.density)?.unwrap_or_else(|| fluid().density);
+        spec.viscosity = positive("viscosity", a.viscosity)?.unwrap_or_else(|| fluid().viscosity);
         spec.acceleration = positive("acceleration", a.acceleration)?;
         if let Some(v) = positive("reynolds", a.reynolds)? {
             spec.target_reynolds = v;

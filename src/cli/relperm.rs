@@ -5,6 +5,7 @@ use super::{flags_over_config, positive, rename, Origin, Renamed};
 use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use crate::physics::Fluid;
 use crate::pipeline::relperm::{Process, RelpermSettings};
+use crate::units::Units;
 use anyhow::{bail, Context};
 use clap::Args;
 use serde::{Deserialize, Serialize};
@@ -34,24 +35,25 @@ pub struct RelpermArgs {
     #[arg(long)]
     #[serde(skip)]
     pub config: Option<PathBuf>,
-    /// Interfacial tension (N/m), water-oil's [default: 0.03]
+    /// Interfacial tension (N/m), water-oil's; 1 in a reduced-unit scene [default: 0.03]
     #[arg(long, value_name = "N_PER_M")]
     pub interfacial_tension: Option<f64>,
     /// Old name of --interfacial-tension.
     #[arg(long, value_name = "N_PER_M", hide = true)]
     pub sigma: Option<f64>,
-    /// Wetting fluid density (kg/m^3), water's [default: 1000]
+    /// Wetting fluid density (kg/m^3), water's; 1 in a reduced-unit scene [default: 1000]
     #[arg(long, value_name = "KG_M3")]
     pub wetting_density: Option<f64>,
-    /// Wetting fluid dynamic viscosity (Pa s), water's [default: 0.001]
+    /// Wetting fluid dynamic viscosity (Pa s), water's; 1 in a reduced-unit scene
+    /// [default: 0.001]
     #[arg(long, value_name = "PA_S")]
     pub wetting_viscosity: Option<f64>,
     /// Non-wetting fluid density (kg/m^3); density ratio 2, as the drainage/imbibition
-    /// paper [default: 500]
+    /// paper; 0.5 in a reduced-unit scene [default: 500]
     #[arg(long, value_name = "KG_M3")]
     pub nonwetting_density: Option<f64>,
     /// Non-wetting fluid dynamic viscosity (Pa s); viscosity ratio 2, as the
-    /// drainage/imbibition paper [default: 0.0005]
+    /// drainage/imbibition paper; 0.5 in a reduced-unit scene [default: 0.0005]
     #[arg(long, value_name = "PA_S")]
     pub nonwetting_viscosity: Option<f64>,
     /// Body acceleration along the flow axis (m/s^2). Default: from --capillary-number.
@@ -168,6 +170,8 @@ impl RelpermArgs {
             None => 20,
         };
         let pair_cutoff = or_default("pair-cutoff", a.pair_cutoff, DEFAULT_PAIR_CUTOFF)?;
+        // Water and oil in SI scenes, the reduced fluids in reduced-unit ones.
+        let fluids = Units::of_scene_file(&self.scene).default_fluids();
         if pair_cutoff < 2.0 {
             bail!("--pair-cutoff must be at least 2 spacings, got {pair_cutoff}");
         }
@@ -176,14 +180,30 @@ impl RelpermArgs {
             output,
             process,
             wetting: Fluid {
-                density: or_default("wetting-density", a.wetting_density, 1000.0)?,
-                viscosity: or_default("wetting-viscosity", a.wetting_viscosity, 1e-3)?,
+                density: or_default("wetting-density", a.wetting_density, fluids.wetting.density)?,
+                viscosity: or_default(
+                    "wetting-viscosity",
+                    a.wetting_viscosity,
+                    fluids.wetting.viscosity,
+                )?,
             },
             nonwetting: Fluid {
-                density: or_default("nonwetting-density", a.nonwetting_density, 500.0)?,
-                viscosity: or_default("nonwetting-viscosity", a.nonwetting_viscosity, 5e-4)?,
+                density: or_default(
+                    "nonwetting-density",
+                    a.nonwetting_density,
+                    fluids.nonwetting.density,
+                )?,
+                viscosity: or_default(
+                    "nonwetting-viscosity",
+                    a.nonwetting_viscosity,
+                    fluids.nonwetting.viscosity,
+                )?,
             },
-            sigma: or_default("interfacial-tension", a.interfacial_tension, 0.03)?,
+            sigma: or_default(
+                "interfacial-tension",
+                a.interfacial_tension,
+                fluids.interfacial_tension,
+            )?,
             contact_angle_deg: theta,
             saturations,
             acceleration: positive("acceleration", a.acceleration)?,

@@ -5,7 +5,14 @@
 //! `units` map is read off the key names ([`unit_of_key`]); keys it does not list are
 //! dimensionless or counts. The older names of a few contract keys are written beside the
 //! new ones as deprecated aliases ([`DEPRECATED_ALIASES`]).
+//!
+//! The key names are the same in both unit systems, so scripts read one name; the suffix
+//! names the SI unit, and `length_unit` with the `units` map say what the numbers are in: a
+//! reduced run maps each SI unit to its reduced counterpart (`m^2` -> `length^2`, simulated
+//! `s` -> `time`; wall-clock seconds stay `s`) and leaves out the keys in SI-only units
+//! (`_mD`), which have no meaning there.
 
+use crate::units::{Units, LENGTH_UNIT_KEY};
 use anyhow::Context;
 use serde_json::{Map, Value};
 use sha2::{Digest, Sha256};
@@ -40,6 +47,28 @@ pub const DEPRECATED_ALIASES: &[(&str, &str)] = &[
     ("particle_steps_per_second", "particle_steps_per_s"),
     ("breakthrough_time", "breakthrough_time_s"),
 ];
+
+/// Keys in wall-clock seconds (or per wall-clock second): `s` in every unit system.
+const WALL_CLOCK_KEYS: &[&str] = &[
+    "wall_s",
+    "wall_seconds",
+    "setup_s",
+    "step_wall_s",
+    "particle_steps_per_s",
+    "particle_steps_per_second",
+    "particle_iterations_per_s",
+];
+
+/// The unit of `key` in `system` units: the suffix's, mapped to reduced units in a reduced
+/// run except for wall-clock keys; `Some(None)` for a key in a unit the system lacks (mD in
+/// reduced units), `None` for a key without a unit.
+fn unit_in(key: &str, system: Units) -> Option<Option<String>> {
+    let si = unit_of_key(key)?;
+    if WALL_CLOCK_KEYS.contains(&key) {
+        return Some(Some(si.to_string()));
+    }
+    Some(system.try_label(si).map(|l| l.into_owned()))
+}
 
 /// The unit a key's suffix names, if any.
 pub fn unit_of_key(key: &str) -> Option<&'static str> {
@@ -84,13 +113,15 @@ pub fn sha256_file(path: &Path) -> anyhow::Result<String> {
 }
 
 /// `result` (a JSON object) with the deprecated aliases added at every level, then
-/// `porekit_version`, `command`, `input` {path, sha256 of `input`} and `units` (every key
-/// with a unit suffix, at any depth).
-pub fn describe(result: Value, input: &Path) -> anyhow::Result<Value> {
+/// `porekit_version`, `command`, `input` {path, sha256 of `input`}, `length_unit` (`m` or
+/// `reduced`) and `units` (every key with a unit suffix, at any depth, in `system` units).
+/// In reduced units the keys in SI-only units are removed first.
+pub fn describe(result: Value, input: &Path, system: Units) -> anyhow::Result<Value> {
     let mut result = result;
     add_aliases(&mut result);
+    drop_keys_without_unit(&mut result, system);
     let mut units = Map::new();
-    collect_units(&result, &mut units);
+    collect_units(&result, system, &mut units);
     let Value::Object(mut map) = result else {
         anyhow::bail!("a JSON result must be an object");
     };
@@ -109,6 +140,7 @@ pub fn describe(result: Value, input: &Path) -> anyhow::Result<Value> {
             "sha256": sha256_file(input)?,
         }),
     );
+    map.insert(LENGTH_UNIT_KEY.into(), Value::from(system.name()));
     map.insert("units".into(), Value::Object(units));
     Ok(Value::Object(map))
 }
@@ -130,17 +162,32 @@ fn add_aliases(value: &mut Value) {
     }
 }
 
-fn collect_units(value: &Value, units: &mut Map<String, Value>) {
+/// Remove, at every depth, the keys whose unit `system` does not have.
+fn drop_keys_without_unit(value: &mut Value, system: Units) {
+    match value {
+        Value::Object(map) => {
+            map.retain(|k, _| !matches!(unit_in(k, system), Some(None)));
+            map.values_mut()
+                .for_each(|v| drop_keys_without_unit(v, system));
+        }
+        Value::Array(list) => list
+            .iter_mut()
+            .for_each(|v| drop_keys_without_unit(v, system)),
+        _ => {}
+    }
+}
+
+fn collect_units(value: &Value, system: Units, units: &mut Map<String, Value>) {
     match value {
         Value::Object(map) => {
             for (k, v) in map {
-                if let Some(unit) = unit_of_key(k) {
+                if let Some(Some(unit)) = unit_in(k, system) {
                     units.insert(k.clone(), Value::from(unit));
                 }
-                collect_units(v, units);
+                collect_units(v, system, units);
             }
         }
-        Value::Array(list) => list.iter().for_each(|v| collect_units(v, units)),
+        Value::Array(list) => list.iter().for_each(|v| collect_units(v, system, units)),
         _ => {}
     }
 }
@@ -174,7 +221,7 @@ mod tests {
             "wall_s": 2.0,
             "runs": [{"darcy_velocity_m_per_s": [1.0, 0.0], "porosity": 0.3}],
         });
-        let d = describe(v, &input).unwrap();
+        let d = describe(v, &input, Units::Si).unwrap();
         assert_eq!(
             d["input"]["sha256"],
             "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
@@ -189,9 +236,51 @@ mod tests {
         assert_eq!(d["units"]["darcy_velocity_m_per_s"], "m/s");
         assert_eq!(d["units"]["wall_seconds"], "s");
         assert!(d["units"].get("porosity").is_none());
-        let msg = describe(serde_json::json!({}), &dir.path().join("gone.h5"))
-            .unwrap_err()
-            .to_string();
+        assert_eq!(d["length_unit"], "m");
+        let msg = describe(
+            serde_json::json!({}),
+            &dir.path().join("gone.h5"),
+            Units::Si,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(msg.contains("gone.h5"), "{msg}");
+    }
+
+    #[test]
+    fn reduced_units_keep_the_keys_relabel_the_units_and_drop_millidarcy() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = dir.path().join("in.h5");
+        std::fs::write(&input, b"abc").unwrap();
+        let v = serde_json::json!({
+            "permeability_m2": 0.25,
+            "permeability_mD": 2.5e14,
+            "permeability_reduced": 1.0,
+            "simulated_time_s": 3.0,
+            "wall_s": 2.0,
+            "particle_steps_per_s": 1e6,
+            "runs": [{"darcy_velocity_m_per_s": [1.0, 0.0], "permeability_tensor_mD": [1.0]}],
+        });
+        let d = describe(v.clone(), &input, Units::Reduced).unwrap();
+        assert_eq!(d["length_unit"], "reduced");
+        assert_eq!(d["permeability_m2"], 0.25);
+        assert!(d.get("permeability_mD").is_none(), "{d:#}");
+        assert!(
+            d["runs"][0].get("permeability_tensor_mD").is_none(),
+            "{d:#}"
+        );
+        let u = &d["units"];
+        assert_eq!(u["permeability_m2"], "length^2");
+        assert_eq!(u["permeability_reduced"], "spacing^2");
+        assert_eq!(u["simulated_time_s"], "time");
+        assert_eq!(u["simulated_time"], "time");
+        assert_eq!(u["darcy_velocity_m_per_s"], "length/time");
+        assert_eq!(u["wall_s"], "s");
+        assert_eq!(u["particle_steps_per_s"], "1/s");
+        assert!(u.get("permeability_mD").is_none());
+        // The same result in SI keeps millidarcy.
+        let d = describe(v, &input, Units::Si).unwrap();
+        assert_eq!(d["units"]["permeability_mD"], "mD");
+        assert_eq!(d["units"]["simulated_time_s"], "s");
     }
 }

@@ -4,6 +4,7 @@
 use crate::analysis::relperm::KrCrossing;
 use crate::io::plot::{Axis, Figure, Mark, Panel, Series, Style};
 use crate::math::Real;
+use crate::units::Units;
 
 /// How a run ended, as a figure title states it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -147,12 +148,13 @@ fn tolerance_label(tolerance: Real) -> String {
 
 /// A steady solve's history: the relative residual on a log axis against the iteration with
 /// the tolerance line and, where the method forms one, k against the iteration below.
-/// `history` is `(iteration, relative residual, k m^2)`.
+/// `history` is `(iteration, relative residual, k)`, k in `units`.
 pub fn steady_convergence_figure(
     title: &str,
     history: &[(usize, Real, Option<Real>)],
     tolerance: Real,
     status: RunStatus,
+    units: Units,
 ) -> Figure {
     let iteration = || Axis {
         label: "iteration".into(),
@@ -183,7 +185,7 @@ pub fn steady_convergence_figure(
     if !k.is_empty() {
         panels.push(Panel {
             x: iteration(),
-            y: permeability_axis(),
+            y: permeability_axis(units),
             series: vec![Series {
                 label: "k".into(),
                 points: k,
@@ -200,12 +202,13 @@ pub fn steady_convergence_figure(
 
 /// A Lagrangian run's history: k against the step, with the band of the final k ± the
 /// relative tolerance that the steady-state test applies to window means. `history` is
-/// `(step, k m^2)`.
+/// `(step, k)`, k in `units`.
 pub fn lagrangian_convergence_figure(
     title: &str,
     history: &[(usize, Real)],
     tolerance: Real,
     status: RunStatus,
+    units: Units,
 ) -> Figure {
     let marks = match history.last() {
         Some(&(_, k)) if k.is_finite() => [1.0 + tolerance, 1.0 - tolerance]
@@ -230,7 +233,7 @@ pub fn lagrangian_convergence_figure(
                 range: None,
                 log: false,
             },
-            y: permeability_axis(),
+            y: permeability_axis(units),
             series: vec![Series {
                 label: "k".into(),
                 points: history.iter().map(|h| (h.0 as Real, h.1)).collect(),
@@ -241,9 +244,10 @@ pub fn lagrangian_convergence_figure(
     }
 }
 
-fn permeability_axis() -> Axis {
+/// The k axis, labelled in the run's units (`m^2`, or `length^2` in reduced units).
+fn permeability_axis(units: Units) -> Axis {
     Axis {
-        label: "permeability k (m^2)".into(),
+        label: format!("permeability k ({})", units.label("m^2")),
         range: None,
         log: false,
     }
@@ -407,7 +411,8 @@ mod tests {
             converged: false,
             interrupted: false,
         };
-        let figure = steady_convergence_figure("steady solve along x", &history, 1e-4, status);
+        let figure =
+            steady_convergence_figure("steady solve along x", &history, 1e-4, status, Units::Si);
         assert_eq!(figure.panels.len(), 2);
         let svg = figure.to_svg().unwrap();
         assert!(has(&svg, "steady solve along x: not converged"));
@@ -421,8 +426,13 @@ mod tests {
         }
         // Without any k the second panel is left out.
         let no_k: Vec<_> = history.iter().map(|h| (h.0, h.1, None)).collect();
-        let figure = steady_convergence_figure("t", &no_k, 1e-4, DONE);
+        let figure = steady_convergence_figure("t", &no_k, 1e-4, DONE, Units::Si);
         assert_eq!(figure.panels.len(), 1);
+        // Reduced units label k in length^2 and name no SI unit.
+        let figure = steady_convergence_figure("t", &history, 1e-4, DONE, Units::Reduced);
+        let svg = figure.to_svg().unwrap();
+        assert!(has(&svg, "permeability k (length^2)"), "{svg}");
+        assert!(!svg.contains("m^2"), "{svg}");
     }
 
     #[test]
@@ -430,7 +440,7 @@ mod tests {
         let history: Vec<(usize, Real)> = (0..50)
             .map(|i| (i * 100, 2e-12 * (1.0 - (-(i as Real) / 10.0).exp())))
             .collect();
-        let figure = lagrangian_convergence_figure("flow along x", &history, 1e-3, DONE);
+        let figure = lagrangian_convergence_figure("flow along x", &history, 1e-3, DONE, Units::Si);
         let Mark::Horizontal { y, .. } = figure.panels[0].marks[0] else {
             panic!("{:?}", figure.panels[0].marks);
         };
@@ -438,5 +448,13 @@ mod tests {
         let svg = figure.to_svg().unwrap();
         assert!(has(&svg, "flow along x") && has(&svg, "step"));
         assert!(has(&svg, "final k ± tolerance 1e-3"), "{svg}");
+        assert!(has(&svg, "permeability k (m^2)"), "{svg}");
+        let figure =
+            lagrangian_convergence_figure("flow along x", &history, 1e-3, DONE, Units::Reduced);
+        let svg = figure.to_svg().unwrap();
+        assert!(
+            has(&svg, "permeability k (length^2)") && !svg.contains("m^2"),
+            "{svg}"
+        );
     }
 }

@@ -22,6 +22,7 @@ use crate::solvers::params::FlowParams;
 use crate::solvers::plan::{expected_reynolds, plan_run, pore_length, RunSpec};
 use crate::solvers::steady::{Progress, StokesSolution, StokesSystem};
 use crate::solvers::FlowSolverKind;
+use crate::units::Units;
 use crate::{info, warn};
 use anyhow::{bail, Context};
 use serde_json::json;
@@ -116,6 +117,8 @@ struct PermeabilityResult {
     particles_fluid: usize,
     particles_solid: usize,
     particles_solid_dropped: usize,
+    #[serde(skip)]
+    units: Units,
 }
 
 impl PermeabilityResult {
@@ -127,8 +130,9 @@ impl PermeabilityResult {
             Ok(())
         } else {
             Err(NumericsFailure(format!(
-                "the {solver} run along {} gave a permeability of {k:e} m^2, which is not physical",
-                self.axis
+                "the {solver} run along {} gave a permeability of {k:e} {}, which is not physical",
+                self.axis,
+                self.units.label("m^2")
             )))
         }
     }
@@ -170,16 +174,23 @@ impl PermeabilityResult {
             particles_fluid: scene.particles.n_fluid,
             particles_solid: scene.particles.n_solid(),
             particles_solid_dropped: scene.report.solid_dropped,
+            units: scene.units,
         }
     }
 
-    /// The result's log line: k in m^2, mD and spacing^2, and how it was reached.
+    /// The result's log line: k in m^2 and mD (reduced units: length^2) and spacing^2, and
+    /// how it was reached.
     fn log(&self, how: &str) {
+        let k = match self.units {
+            Units::Si => format!(
+                "{:.6e} m^2 = {:.6e} mD",
+                self.permeability_m2, self.permeability_md
+            ),
+            Units::Reduced => format!("{:.6e} length^2", self.permeability_m2),
+        };
         info!(
-            "k_{} = {:.6e} m^2 = {:.6e} mD = {:.6e} spacing^2 ({how}, {:.2} s, {})",
+            "k_{} = {k} = {:.6e} spacing^2 ({how}, {:.2} s, {})",
             self.axis,
-            self.permeability_m2,
-            self.permeability_md,
             self.permeability_reduced,
             self.wall_s,
             if self.converged {
@@ -373,7 +384,7 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     } else {
         runs.pop().unwrap().json
     };
-    let result = describe(result, &s.scene)?;
+    let result = describe(result, &s.scene, scene.units)?;
     let path = s.output.join("flow.json");
     write_bytes_atomic(&path, serde_json::to_string_pretty(&result)?.as_bytes())?;
     info!("wrote {}", path.display());
@@ -407,14 +418,18 @@ fn run_axis<const D: usize>(
 ) -> anyhow::Result<AxisResult> {
     let (params, ctl) = plan_run(scene, &s.spec, axis);
     let g = params.body_acceleration[axis];
+    let u = scene.units;
     info!(
-        "flow along {}: {} fluid + {} wall particles, g = {:.3e} m/s^2, c = {:.3e} m/s, window {:.3e} s, tolerance {:.1e}",
+        "flow along {}: {} fluid + {} wall particles, g = {:.3e} {}, c = {:.3e} {}, window {:.3e} {}, tolerance {:.1e}",
         axis_name(axis),
         scene.particles.n_fluid,
         scene.particles.n_solid(),
         g,
+        u.label("m/s^2"),
         params.sound_speed,
+        u.label("m/s"),
         ctl.window.length,
+        u.label("s"),
         ctl.tolerance
     );
     let start = Instant::now();
@@ -432,11 +447,14 @@ fn run_axis<const D: usize>(
         if last_print.elapsed().as_secs_f64() > 5.0 {
             last_print = Instant::now();
             info!(
-                "  step {:>8}  t = {:.4e} s  U_D = {:.4e} m/s  k = {:.4e} m^2",
+                "  step {:>8}  t = {:.4e} {}  U_D = {:.4e} {}  k = {:.4e} {}",
                 smp.step,
                 smp.time,
+                u.label("s"),
                 smp.darcy_velocity,
-                darcy_permeability(params.viscosity, params.density, g, smp.darcy_velocity)
+                u.label("m/s"),
+                darcy_permeability(params.viscosity, params.density, g, smp.darcy_velocity),
+                u.label("m^2")
             );
         }
         match interrupt::requested() {
@@ -508,7 +526,7 @@ fn run_axis<const D: usize>(
     };
     let title = format!("Lagrangian flow along {}", axis_name(axis));
     write_figure(
-        &lagrangian_convergence_figure(&title, &k_history, ctl.tolerance, status),
+        &lagrangian_convergence_figure(&title, &k_history, ctl.tolerance, status, u),
         &s.output.join(format!("convergence{suffix}")),
     )?;
     let snap = Snapshot::of(&solver);
@@ -581,13 +599,15 @@ fn run_axis_steady<const D: usize>(
         max_iterations: s.steady.max_iterations,
         done: resumed.as_ref().map_or(0, |c| c.iterations),
     };
+    let u = scene.units;
     info!(
-        "steady flow along {}: g = {g:.3e} m/s^2, relative residual tolerance {:.1e}",
+        "steady flow along {}: g = {g:.3e} {}, relative residual tolerance {:.1e}",
         axis_name(axis),
+        u.label("m/s^2"),
         stop.tolerance
     );
     let start = Instant::now();
-    let mut bar = residual_bar(stop.tolerance);
+    let mut bar = residual_bar(stop.tolerance, u);
     let mut history: Vec<Progress> = Vec::new();
     // The last point to resume from, kept for the checkpoint written on a stop signal.
     let mut restart_point: Option<Checkpoint> = resumed.clone();
@@ -713,7 +733,7 @@ fn run_axis_steady<const D: usize>(
     };
     let title = format!("steady Stokes solve along {}", axis_name(axis));
     write_figure(
-        &steady_convergence_figure(&title, &rows, stop.tolerance, status),
+        &steady_convergence_figure(&title, &rows, stop.tolerance, status, u),
         &s.output.join(format!("convergence{suffix}")),
     )?;
     let snap = steady_snapshot(scene, &sol, system.rest_number_density());
@@ -844,9 +864,10 @@ struct ResidualBar {
     bar: indicatif::ProgressBar,
     tolerance: Real,
     last_line: Instant,
+    units: Units,
 }
 
-fn residual_bar(tolerance: Real) -> ResidualBar {
+fn residual_bar(tolerance: Real, units: Units) -> ResidualBar {
     let bar = if crate::log::level() >= 1 {
         indicatif::ProgressBar::new(1000)
     } else {
@@ -861,13 +882,16 @@ fn residual_bar(tolerance: Real) -> ResidualBar {
         bar,
         tolerance,
         last_line: Instant::now(),
+        units,
     }
 }
 
 impl ResidualBar {
     fn update(&mut self, p: &Progress, k: Option<Real>) {
         let done = (p.residual.max(Real::MIN_POSITIVE).ln() / self.tolerance.ln()).clamp(0.0, 1.0);
-        let k_text = k.map_or(String::new(), |k| format!("  k = {k:.5e} m^2"));
+        let k_text = k.map_or(String::new(), |k| {
+            format!("  k = {k:.5e} {}", self.units.label("m^2"))
+        });
         let msg = format!(
             "iteration {:>6}  residual {:.2e} / {:.1e}{k_text}",
             p.iteration, p.residual, self.tolerance

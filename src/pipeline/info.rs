@@ -9,6 +9,7 @@ use crate::io::{FieldData, FieldRef};
 use crate::math::{axis_name, Real, Vector};
 use crate::pipeline::state::{flatten, SOLID_PHASE};
 use crate::scene::Scene;
+use crate::units::Units;
 use anyhow::{bail, Context};
 use std::path::{Path, PathBuf};
 
@@ -34,9 +35,9 @@ pub fn summary<const D: usize>(scene: &Scene<D>) -> serde_json::Value {
 }
 
 pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
-    let value = crate::with_dim!(read_scene_dim(file)?, summary_of_file(file))?;
+    let (value, units) = crate::with_dim!(read_scene_dim(file)?, summary_of_file(file))?;
     if json {
-        let described = crate::pipeline::describe::describe(value, file)?;
+        let described = crate::pipeline::describe::describe(value, file, units)?;
         println!("{}", serde_json::to_string_pretty(&described)?);
         return Ok(());
     }
@@ -47,14 +48,22 @@ pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
         "  particles         {} fluid, {} solid ({} deep solid dropped)",
         value["particles_fluid"], value["particles_solid"], r["solid_dropped"]
     );
+    let length = units.label("m");
     println!(
-        "  spacing           {:.6e} m (h = {:.6e} m, kernel {})",
+        "  length unit       {}",
+        match units {
+            Units::Si => "m",
+            Units::Reduced => "reduced (the packing's own unit)",
+        }
+    );
+    println!(
+        "  spacing           {:.6e} {length} (h = {:.6e} {length}, kernel {})",
         value["spacing_m"].as_f64().unwrap_or(f64::NAN),
         value["smoothing_length_m"].as_f64().unwrap_or(f64::NAN),
         value["kernel"].as_str().unwrap_or("?")
     );
     println!(
-        "  domain            {} .. {} m, periodic {}",
+        "  domain            {} .. {} {length}, periodic {}",
         value["domain_min_m"], value["domain_max_m"], value["periodic"]
     );
     println!(
@@ -134,8 +143,9 @@ pub fn export(file: &Path, output: Option<&Path>, grid: bool) -> anyhow::Result<
     crate::with_dim!(read_scene_dim(file)?, export_dim(file, &output, format))
 }
 
-fn summary_of_file<const D: usize>(file: &Path) -> anyhow::Result<serde_json::Value> {
-    Ok(summary(&read_scene::<D>(file)?))
+fn summary_of_file<const D: usize>(file: &Path) -> anyhow::Result<(serde_json::Value, Units)> {
+    let scene = read_scene::<D>(file)?;
+    Ok((summary(&scene), scene.units))
 }
 
 fn export_dim<const D: usize>(
@@ -191,10 +201,11 @@ fn export_dim<const D: usize>(
                 crate::info!("wrote {}", path.display());
             }
             crate::info!(
-                "grid {:?} voxels of {:e} m, lower corner {:?} m in the image's coordinates",
+                "grid {:?} voxels of {:e} {length}, lower corner {:?} {length} in the image's coordinates",
                 grid.dims,
                 grid.voxel_size,
-                grid.image_origin.as_slice()
+                grid.image_origin.as_slice(),
+                length = scene.units.label("m")
             );
         }
     }

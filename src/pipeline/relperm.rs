@@ -29,6 +29,7 @@ use crate::solvers::relperm::{
     displacement_phases, run_displacement, run_steady_state, wetting_first_phases, TwoPhaseControl,
     TwoPhaseSample,
 };
+use crate::units::Units;
 use crate::{info, warn};
 use anyhow::{bail, Context};
 use serde::Serialize;
@@ -64,7 +65,7 @@ pub struct RelpermSettings {
     pub process: Process,
     pub wetting: Fluid,
     pub nonwetting: Fluid,
-    /// Interfacial tension (N/m).
+    /// Interfacial tension (N/m, or reduced units).
     pub sigma: Real,
     /// Through the invading phase (displacements) or the wetting phase (steady state), deg.
     pub contact_angle_deg: Real,
@@ -131,11 +132,14 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
         Some(k) => k,
         None => single_phase_permeability(&scene, &section, &s.wetting)?,
     };
-    info!(
-        "section permeability k = {:.4e} m^2 = {:.4e} mD (single phase)",
-        k,
-        millidarcy(k)
-    );
+    match scene.units {
+        Units::Si => info!(
+            "section permeability k = {:.4e} m^2 = {:.4e} mD (single phase)",
+            k,
+            millidarcy(k)
+        ),
+        Units::Reduced => info!("section permeability k = {k:.4e} length^2 (single phase)"),
+    }
     let mut result = match s.process {
         Process::SteadyState => steady_state(s, &scene, &section, k, start)?,
         _ => displacement(s, &scene, &section, k, start)?,
@@ -143,7 +147,7 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
     result.warnings.extend(kernel_warning);
     let path = s.output.join("relperm.json");
     // Through a `Value`, whose map writes the keys in sorted order.
-    let json = describe(serde_json::to_value(&result)?, &s.scene)?;
+    let json = describe(serde_json::to_value(&result)?, &s.scene, scene.units)?;
     write_bytes_atomic(&path, serde_json::to_string_pretty(&json)?.as_bytes())?;
     info!("wrote {}", path.display());
     match interrupt::requested().filter(|_| result.interrupted) {
@@ -400,14 +404,18 @@ fn displacement<const D: usize>(
     let params = plan_two_phase(scene, &spec, k, porosity);
     let g = params.flow.body_acceleration[section.axis];
     let window = displacement_window(section, &fluids[0], k, porosity, g);
+    let u = scene.units;
     info!(
-        "{}: {} fluid + {} wall particles, g = {:.3e} m/s^2, c = {:.3e} m/s, window {:.3e} s",
+        "{}: {} fluid + {} wall particles, g = {:.3e} {}, c = {:.3e} {}, window {:.3e} {}",
         s.process.name(),
         scene.particles.n_fluid,
         scene.particles.n_solid(),
         g,
+        u.label("m/s^2"),
         params.flow.sound_speed,
-        window.length
+        u.label("m/s"),
+        window.length,
+        u.label("s")
     );
     let mut solver = FlowSolver::with_phases(scene, params, displacement_phases(scene))
         .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
@@ -435,8 +443,13 @@ fn displacement<const D: usize>(
         if last_print.elapsed().as_secs_f64() > 5.0 {
             last_print = Instant::now();
             info!(
-                "  step {:>8}  t = {:.4e} s  S_invading = {:.4}  kr = {:.3} / {:.3}",
-                smp.step, smp.time, smp.saturation_0, smp.kr[0], smp.kr[1]
+                "  step {:>8}  t = {:.4e} {}  S_invading = {:.4}  kr = {:.3} / {:.3}",
+                smp.step,
+                smp.time,
+                u.label("s"),
+                smp.saturation_0,
+                smp.kr[0],
+                smp.kr[1]
             );
         }
         keep_going()
@@ -510,7 +523,7 @@ fn displacement<const D: usize>(
         recovery,
         outcome
             .breakthrough_time
-            .map_or("none".to_string(), |t| format!("t = {t:.4e} s"))
+            .map_or("none".to_string(), |t| format!("t = {t:.4e} {}", u.label("s")))
     );
     let crossings = kr_crossings(samples.iter().map(|x| (x.saturation_0, x.kr)));
     let kr_crossing = KrCrossing::last(&crossings, wet, true);
@@ -597,8 +610,10 @@ fn steady_state<const D: usize>(
     };
     for &sw in &s.saturations {
         info!(
-            "steady state at S_w = {sw}: g = {g:.3e} m/s^2, window {:.3e} s",
-            window.length
+            "steady state at S_w = {sw}: g = {g:.3e} {}, window {:.3e} {}",
+            scene.units.label("m/s^2"),
+            window.length,
+            scene.units.label("s")
         );
         let phases = wetting_first_phases(scene, sw);
         let mut solver = FlowSolver::with_phases(scene, params.clone(), phases)
