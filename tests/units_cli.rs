@@ -1,5 +1,6 @@
 //! Units through the binary: a packing's `length_unit` (reduced runs label and store no SI
-//! unit, metric packings mesh in metres, an unknown unit is refused).
+//! unit, metric packings mesh in metres, an unknown unit is refused), and the one result line
+//! each stage prints on stdout.
 
 use serde_json::Value;
 use std::path::Path;
@@ -231,4 +232,72 @@ fn an_unknown_length_unit_is_refused_by_name() {
     }
     assert!(!err.contains("panicked"), "{err}");
     assert!(!scene.exists());
+    assert!(stdout(&o).is_empty(), "{}", stdout(&o));
+}
+
+#[test]
+fn each_stage_prints_one_result_line_on_stdout() {
+    let dir = tempfile::tempdir().unwrap();
+    let toml = dir.path().join("pack.toml");
+    square_packing(&toml, Some("mm"), 8.0, 0.25);
+    let scene = dir.path().join("pack.h5");
+    let o = mesh(&toml, &scene);
+    let info: Value =
+        serde_json::from_slice(&porekit(&["info", s(&scene), "--json"]).stdout).unwrap();
+    assert_eq!(
+        stdout(&o),
+        format!(
+            "particles = {} fluid + {} solid, porosity = {:.4}, scene = {}\n",
+            info["particles_fluid"],
+            info["particles_solid"],
+            info["porosity"].as_f64().unwrap(),
+            scene.display()
+        )
+    );
+    // The log stays on stderr.
+    assert!(stderr(&o).contains("2D scene:"), "{}", stderr(&o));
+
+    let out = dir.path().join("flow");
+    let (o, j) = flow(&scene, &out, &[]);
+    assert_eq!(
+        stdout(&o),
+        format!(
+            "k = {:.4e} m^2 ({:.4e} mD), converged, {} iterations\n",
+            j["permeability_m2"].as_f64().unwrap(),
+            j["permeability_mD"].as_f64().unwrap(),
+            j["iterations"]
+        )
+    );
+    assert!(stderr(&o).contains("wrote"), "{}", stderr(&o));
+    // Quiet runs still print the result.
+    let o = porekit(&["-q", "flow", s(&scene), "-o", s(&out)]);
+    assert_ok(&o);
+    assert_eq!(stdout(&o).lines().count(), 1, "{}", stdout(&o));
+    assert!(stdout(&o).starts_with("k = "), "{}", stdout(&o));
+
+    let sc = common::channel_scene(dir.path(), 4);
+    let out = dir.path().join("drain");
+    let o = porekit(&[
+        "relperm",
+        &sc,
+        "-o",
+        s(&out),
+        "--process",
+        "drainage",
+        "--permeability",
+        "1e-11",
+        "--max-steps",
+        "100",
+    ]);
+    assert_ok(&o);
+    let j = json(&out.join("relperm.json"));
+    assert_eq!(
+        stdout(&o),
+        format!(
+            "residual saturation = {:.4} ({}), recovery factor = {:.4}, not converged\n",
+            j["residual_saturation"].as_f64().unwrap(),
+            j["residual_phase"].as_str().unwrap(),
+            j["recovery_factor"].as_f64().unwrap()
+        )
+    );
 }

@@ -388,6 +388,7 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     let path = s.output.join("flow.json");
     write_bytes_atomic(&path, serde_json::to_string_pretty(&result)?.as_bytes())?;
     info!("wrote {}", path.display());
+    println!("{}", crate::pipeline::summary::flow_line(&result));
     match interrupted {
         Some(signal) => Err(Interrupted {
             signal,

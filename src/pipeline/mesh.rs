@@ -472,5 +472,14 @@ fn finish<const D: usize>(
         write_s,
         start.elapsed().as_secs_f64()
     );
+    println!(
+        "{}",
+        crate::pipeline::summary::mesh_line(
+            scene.particles.n_fluid,
+            scene.particles.n_solid(),
+            porosity,
+            &s.output
+        )
+    );
     Ok(())
 }

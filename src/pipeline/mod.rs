@@ -9,6 +9,7 @@ pub mod interrupt;
 pub mod mesh;
 pub mod relperm;
 pub mod state;
+pub mod summary;
 
 /// The numerics failed (instability); maps to exit code 2. The message names the step,
 /// the cause and where the last good state was written.

@@ -150,6 +150,7 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
     let json = describe(serde_json::to_value(&result)?, &s.scene, scene.units)?;
     write_bytes_atomic(&path, serde_json::to_string_pretty(&json)?.as_bytes())?;
     info!("wrote {}", path.display());
+    println!("{}", crate::pipeline::summary::relperm_line(&json));
     match interrupt::requested().filter(|_| result.interrupted) {
         Some(signal) => Err(Interrupted {
             signal,
