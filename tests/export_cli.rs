@@ -224,6 +224,75 @@ fn state_exports_keep_every_field_and_overlay_the_image() {
     check_with_python_vtk(&vti);
 }
 
+/// `--field` writes only the fields named; a name the file lacks is refused with the list of
+/// those it has, and nothing is written.
+#[test]
+fn field_picks_the_fields_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let st = state(dir.path());
+    let s = st.to_str().unwrap();
+    let vtu = dir.path().join("few.vtu");
+    ok(&porekit(&[
+        "export",
+        s,
+        "-o",
+        vtu.to_str().unwrap(),
+        "--field",
+        "velocity,pressure",
+    ]));
+    let DataSet::UnstructuredGrid { pieces, .. } = Vtk::import(&vtu).unwrap().data else {
+        panic!("not an unstructured grid");
+    };
+    let piece = pieces[0].load_piece_data(None).unwrap();
+    let names: Vec<&str> = piece.data.point.iter().map(|a| a.name()).collect();
+    // In the file's order, whatever the order asked.
+    assert_eq!(names, ["pressure", "velocity"]);
+
+    let npy = dir.path().join("g.npy");
+    ok(&porekit(&[
+        "export",
+        s,
+        "-o",
+        npy.to_str().unwrap(),
+        "--field",
+        "speed",
+        "--field",
+        "solid",
+    ]));
+    let mut written: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("g_"))
+        .collect();
+    written.sort();
+    assert_eq!(written, ["g_solid.npy", "g_speed.npy"]);
+
+    for (output, extra, available) in [
+        (
+            "bad.vtu",
+            vec![],
+            "kind, normal, surface_distance, volume, ",
+        ),
+        (
+            "bad.vti",
+            vec!["--grid"],
+            "solid, velocity, speed, pressure, phase, phase0_fraction",
+        ),
+    ] {
+        let out = dir.path().join(output);
+        let mut args = vec!["export", s, "-o", out.to_str().unwrap()];
+        args.extend(extra);
+        args.extend(["--field", "velocity,temperature"]);
+        let o = porekit(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        for needle in ["--field", "\"temperature\"", "state.h5", available] {
+            assert!(err.contains(needle), "{needle} not in {err}");
+        }
+        assert!(!out.exists(), "{} was written", out.display());
+    }
+}
+
 /// Open the `.vti` with VTK's own reader where the venv of `pipelines/formats` exists.
 fn check_with_python_vtk(vti: &Path) {
     let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/formats/.venv/bin/python");

@@ -72,6 +72,12 @@ pub enum Command {
         /// FILE with the extension .vti.
         #[arg(long)]
         grid: bool,
+        /// Write only these fields (repeat the flag or separate by commas). .vtu: the file's
+        /// datasets (kind, normal, surface_distance, volume; a state's velocity, pressure,
+        /// number_density, phase); voxel grid: solid, velocity, speed, pressure, phase,
+        /// phase0_fraction. Default: every field.
+        #[arg(long, value_name = "NAME", value_delimiter = ',')]
+        field: Vec<String>,
     },
 }
 
@@ -253,9 +259,12 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             crate::pipeline::relperm::run(&args.resolve()?)
         }
         Command::Info { file, json } => crate::pipeline::info::run(&file, json),
-        Command::Export { file, output, grid } => {
-            crate::pipeline::info::export(&file, output.as_deref(), grid)
-        }
+        Command::Export {
+            file,
+            output,
+            grid,
+            field,
+        } => crate::pipeline::info::export(&file, output.as_deref(), grid, &field),
     }
 }
 

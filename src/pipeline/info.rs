@@ -130,8 +130,14 @@ fn export_format(output: &Path, grid: bool) -> anyhow::Result<ExportFormat> {
 }
 
 /// `porekit export FILE -o OUT`: the particles as `.vtu`, or the fields on the voxel grid;
-/// `--grid` without `-o` writes `FILE` with the extension `.vti`.
-pub fn export(file: &Path, output: Option<&Path>, grid: bool) -> anyhow::Result<()> {
+/// `--grid` without `-o` writes `FILE` with the extension `.vti`. `only`: the fields to
+/// write (`--field`), every field when empty.
+pub fn export(
+    file: &Path,
+    output: Option<&Path>,
+    grid: bool,
+    only: &[String],
+) -> anyhow::Result<()> {
     let output = match output {
         Some(o) => o.to_path_buf(),
         None if grid => file.with_extension("vti"),
@@ -140,7 +146,35 @@ pub fn export(file: &Path, output: Option<&Path>, grid: bool) -> anyhow::Result<
     crate::io::refuse_overwriting_input(file, [output.clone()])?;
     let format = export_format(&output, grid)?;
     crate::io::require_output_directory(&output)?;
-    crate::with_dim!(read_scene_dim(file)?, export_dim(file, &output, format))
+    crate::with_dim!(
+        read_scene_dim(file)?,
+        export_dim(file, &output, format, only)
+    )
+}
+
+/// The fields named in `only` (`--field`), in the file's order; all of them when `only` is
+/// empty. A name the file does not have is an error that lists the ones it has.
+fn select_fields<T>(
+    fields: Vec<(String, T)>,
+    only: &[String],
+    file: &Path,
+    what: &str,
+) -> anyhow::Result<Vec<(String, T)>> {
+    if only.is_empty() {
+        return Ok(fields);
+    }
+    if let Some(name) = only.iter().find(|n| !fields.iter().any(|(f, _)| f == *n)) {
+        let available: Vec<&str> = fields.iter().map(|(f, _)| f.as_str()).collect();
+        bail!(
+            "--field {name:?}: {} has no {what} field {name:?}; available: {}",
+            file.display(),
+            available.join(", ")
+        );
+    }
+    Ok(fields
+        .into_iter()
+        .filter(|(f, _)| only.contains(f))
+        .collect())
 }
 
 fn summary_of_file<const D: usize>(file: &Path) -> anyhow::Result<(serde_json::Value, Units)> {
@@ -152,19 +186,21 @@ fn export_dim<const D: usize>(
     file: &Path,
     output: &Path,
     format: ExportFormat,
+    only: &[String],
 ) -> anyhow::Result<()> {
     let scene = read_scene::<D>(file)?;
     let extras = read_extra_fields(file)?;
     match format {
         ExportFormat::Particles => {
             crate::io::refuse_overwriting_input(file, [output.to_path_buf()])?;
-            export_particles(output, &scene, &extras)
+            export_particles(output, &scene, &extras, only, file)
                 .with_context(|| format!("exporting {}", file.display()))?;
             crate::info!("wrote {}", output.display());
         }
         ExportFormat::Grid(grid_format) => {
             let fields = grid_fields(&scene, &extras)
                 .with_context(|| format!("{}: mapping onto the voxel grid", file.display()))?;
+            let fields = select_fields(fields, only, file, "voxel-grid")?;
             let grid = scene.voxel_grid();
             let files = grid_files(output, grid_format, &fields, D);
             let written: Vec<PathBuf> = if grid_format == GridFormat::Vti {
@@ -213,23 +249,30 @@ fn export_dim<const D: usize>(
 }
 
 /// Every particle with the scene's fields and every field the file adds (a state file's
-/// velocity, pressure, number density, phase, ...).
+/// velocity, pressure, number density, phase, ...), or those of them named in `only`.
 fn export_particles<const D: usize>(
     output: &Path,
     scene: &Scene<D>,
     extras: &[(String, FieldData)],
+    only: &[String],
+    file: &Path,
 ) -> anyhow::Result<()> {
     let p = &scene.particles;
     let kinds = p.kinds();
     let normals = flatten(&p.normals);
     let mut fields = vec![
-        ("kind", FieldRef::U8(&kinds)),
-        ("normal", FieldRef::Vector(&normals)),
-        ("surface_distance", FieldRef::Scalar(&p.surface_distance)),
-        ("volume", FieldRef::Scalar(&p.volumes)),
+        ("kind".to_string(), FieldRef::U8(&kinds)),
+        ("normal".to_string(), FieldRef::Vector(&normals)),
+        (
+            "surface_distance".to_string(),
+            FieldRef::Scalar(&p.surface_distance),
+        ),
+        ("volume".to_string(), FieldRef::Scalar(&p.volumes)),
     ];
-    fields.extend(extras.iter().map(|(n, f)| (n.as_str(), f.as_field_ref())));
-    write_vtu(output, D, &flatten(&p.positions), &fields)?;
+    fields.extend(extras.iter().map(|(n, f)| (n.clone(), f.as_field_ref())));
+    let fields = select_fields(fields, only, file, "particle")?;
+    let refs: Vec<(&str, FieldRef)> = fields.iter().map(|(n, f)| (n.as_str(), *f)).collect();
+    write_vtu(output, D, &flatten(&p.positions), &refs)?;
     Ok(())
 }
 
