@@ -63,8 +63,8 @@ pub struct RelpermArgs {
     /// [default: 0.01]
     #[arg(long, value_name = "CA")]
     pub capillary_number: Option<f64>,
-    /// Single-phase permeability of the scene (m^2), e.g. from `porekit flow`. Default:
-    /// measured first.
+    /// Single-phase permeability of the scene (m^2; length^2 in a reduced-unit scene), e.g.
+    /// from `porekit flow`. Default: measured first.
     #[arg(long, value_name = "M2")]
     pub permeability: Option<f64>,
     /// Displacement: saturation change per window that counts as steady; steady-state:
