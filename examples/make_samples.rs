@@ -6,10 +6,11 @@
 //! denser than about 0.38 solid (3D); `overlap` stamps overlapping spheres instead (a Boolean
 //! model, periodic) until the solid fraction reaches `1 - POROSITY`: rock-like porosities of
 //! 0.3-0.5 with a connected pore space.
-use porekit::geometry::packing::{generate, parse_packing, Rng};
+use porekit::geometry::packing::{generate, parse_packing};
 use porekit::geometry::LevelSet;
 use porekit::io::image::{write_png, write_tiff_stack, RawImage};
 use porekit::math::Vector;
+use porekit::random::Rng;
 use std::path::Path;
 
 fn main() {

@@ -23,6 +23,7 @@ pub mod neighbors;
 pub mod particles;
 pub mod physics;
 pub mod pipeline;
+pub mod random;
 pub mod scene;
 pub mod seeding;
 pub mod solvers;
