@@ -14,8 +14,8 @@
 //!   through the boundary (cut grains are kept), so the porosity of the box is the target.
 //!
 //! The domain is `[0, size]` with per-axis periodicity. Distances on periodic axes use the
-//! minimum image. Distance queries use a bucket grid of grain centres and are exact everywhere
-//! (the search widens until no unvisited grain can be nearer).
+//! minimum image. Distance queries search cell lists of the grain centres of growing radius
+//! and are exact everywhere (the search widens until no unvisited grain can be nearer).
 //!
 //! Example (all lengths in one consistent unit, e.g. m):
 //! ```toml
@@ -34,7 +34,8 @@
 //! ```
 //!
 //! Files: `spec` (the TOML schema and its validation), `lattice` (regular arrays),
-//! `random_addition` (random packings); this file holds the packing and its level set.
+//! `random_addition` (random packings), `nearest` (the distance search); this file holds
+//! the packing and its level set.
 
 use std::f64::consts::PI;
 use std::path::Path;
@@ -42,12 +43,12 @@ use std::path::Path;
 use super::LevelSet;
 use crate::math::{Domain, Real, Vector};
 
-mod bucket_grid;
 mod lattice;
+mod nearest;
 mod random_addition;
 mod spec;
 
-use bucket_grid::BucketGrid;
+use nearest::NearestSearch;
 pub use spec::{parse_packing, Arrangement, GeometryError, GrainSpec, PackingSpec};
 
 /// One grain: a disk (2D) or sphere (3D).
@@ -60,16 +61,15 @@ pub struct Grain<const D: usize> {
     pub radius: f64,
 }
 
-/// A grain packing: the grains, their domain, and a bucket grid for fast distance queries.
+/// A grain packing: the grains, their domain, and cell lists for fast distance queries.
 ///
 /// As a [`LevelSet`]: signed distance = min over grains of `|x - c|_min-image - r`, negative
 /// inside a grain, exact everywhere (also far from every grain); the normal is the analytic
 /// `(x - c) / |x - c|` of the nearest grain.
-#[derive(Clone, Debug)]
 pub struct Packing<const D: usize> {
     /// The box `[0, size]` and its periodicity.
     pub domain: Domain<D>,
-    /// The grains (do not edit: the bucket grid indexes them; use [`Packing::from_grains`]).
+    /// The grains (do not edit: the cell lists index them; use [`Packing::from_grains`]).
     pub grains: Vec<Grain<D>>,
     /// Achieved porosity of the box: exact for non-overlapping grains.
     pub porosity: f64,
@@ -78,9 +78,7 @@ pub struct Packing<const D: usize> {
     pub gap: f64,
     /// Particle spacing (m), for `gradient_step`.
     spacing: f64,
-    /// Largest grain radius (m).
-    radius_max: f64,
-    grid: BucketGrid<D>,
+    search: NearestSearch<D>,
 }
 
 impl<const D: usize> Packing<D> {
@@ -100,18 +98,14 @@ impl<const D: usize> Packing<D> {
         gap: f64,
     ) -> Self {
         let radius_max = grains.iter().map(|g| g.radius).fold(0.0, f64::max);
-        let mut grid = BucketGrid::new(&domain, 2.0 * radius_max, grains.len());
-        for (i, g) in grains.iter().enumerate() {
-            grid.insert(i, &g.center);
-        }
+        let search = NearestSearch::new(&domain, &grains, radius_max);
         Self {
             domain,
             grains,
             porosity,
             gap,
             spacing,
-            radius_max,
-            grid,
+            search,
         }
     }
 
@@ -121,26 +115,20 @@ impl<const D: usize> Packing<D> {
         if self.grains.is_empty() || !x.iter().all(|v| v.is_finite()) {
             return None;
         }
-        let home = self.grid.bucket_of(x);
-        let mut reach = 1usize;
-        loop {
-            let mut best = (usize::MAX, f64::INFINITY);
-            let bound = self.grid.visit(&home, reach, |i| {
-                let g = &self.grains[i];
-                let d = self.domain.min_image(x - g.center).norm() - g.radius;
-                if d < best.1 || (d == best.1 && i < best.0) {
-                    best = (i, d);
-                }
-                true
-            });
-            // Unvisited centres are at least `bound` away, so their surfaces at least
-            // `bound - radius_max`.
-            match bound {
-                None => return Some(best),
-                Some(b) if best.1 <= b - self.radius_max => return Some(best),
-                Some(_) => reach *= 2,
-            }
-        }
+        Some(self.search.nearest(&self.domain, &self.grains, x))
+    }
+}
+
+impl<const D: usize> std::fmt::Debug for Packing<D> {
+    /// Everything but the search structure.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Packing")
+            .field("domain", &self.domain)
+            .field("grains", &self.grains)
+            .field("porosity", &self.porosity)
+            .field("gap", &self.gap)
+            .field("spacing", &self.spacing)
+            .finish_non_exhaustive()
     }
 }
 
@@ -359,6 +347,31 @@ mod tests {
         let empty = Packing::from_grains(domain, Vec::new(), 0.1);
         assert_eq!(empty.distance(&Vector::<3>::zeros()), f64::INFINITY);
         assert_eq!(empty.porosity, 1.0);
+    }
+
+    #[test]
+    fn equally_near_grains_resolve_to_the_smallest_index() {
+        // The query point is mirror-symmetric to the grains at (5, 5) and (15, 15): both
+        // distances have the same bits, so the normal depends on the tie rule.
+        let domain = Domain::<2>::new(
+            Vector::<2>::zeros(),
+            Vector::<2>::new(30.0, 30.0),
+            [true, true],
+        );
+        let grain = |x: f64, y: f64| Grain {
+            center: Vector::<2>::new(x, y),
+            radius: 2.0,
+        };
+        let x = Vector::<2>::new(10.25, 9.75);
+        for grains in [
+            vec![grain(5.0, 5.0), grain(25.0, 25.0), grain(15.0, 15.0)],
+            vec![grain(15.0, 15.0), grain(25.0, 25.0), grain(5.0, 5.0)],
+        ] {
+            let p = Packing::from_grains(domain, grains, 0.5);
+            let (i, d) = p.nearest_grain(&x).unwrap();
+            assert_eq!(i, 0);
+            assert_eq!(d, brute(&p, &x));
+        }
     }
 
     #[test]

@@ -3,7 +3,6 @@
 
 use std::path::Path;
 
-use super::bucket_grid::BucketGrid;
 use super::spec::{GeometryError, PackingSpec, RadiusLaw};
 use super::{ball_volume, radius_for_volume, Grain, Packing};
 use crate::math::{Domain, Vector};
@@ -68,12 +67,11 @@ fn random_sequential_addition<const D: usize>(
     let target = (1.0 - porosity) * box_volume;
     let lengths = domain.lengths();
     // Two grains can only overlap (with the gap) if their centres are closer than this.
-    let mut grid = BucketGrid::new(
+    let mut placed = Placed::new(
         domain,
         2.0 * law.max + gap,
         (target / ball_volume(D, law.min)) as usize,
     );
-    let mut grains: Vec<Grain<D>> = Vec::new();
     let mut solid = 0.0;
     let mut failures = 0;
     loop {
@@ -85,21 +83,20 @@ fn random_sequential_addition<const D: usize>(
             let fit = radius_for_volume(D, remaining);
             if fit < law.min {
                 if remaining < ball_volume(D, law.min) - remaining {
-                    return Ok(grains);
+                    return Ok(placed.grains);
                 }
                 radius = law.min;
             } else {
                 radius = fit;
             }
         }
-        match place(domain, &lengths, &grid, &grains, radius, gap, &mut rng) {
+        match place(domain, &lengths, &placed, radius, gap, &mut rng) {
             Some(center) => {
-                grid.insert(grains.len(), &center);
-                grains.push(Grain { center, radius });
+                placed.push(Grain { center, radius });
                 solid += ball_volume(D, radius);
                 failures = 0;
                 if last {
-                    return Ok(grains);
+                    return Ok(placed.grains);
                 }
             }
             None => {
@@ -117,8 +114,7 @@ fn random_sequential_addition<const D: usize>(
 fn place<const D: usize>(
     domain: &Domain<D>,
     lengths: &Vector<D>,
-    grid: &BucketGrid<D>,
-    grains: &[Grain<D>],
+    placed: &Placed<D>,
     radius: f64,
     gap: f64,
     rng: &mut Rng,
@@ -145,18 +141,138 @@ fn place<const D: usize>(
         let center = domain.wrap(Vector::<D>::from_fn(|a, _| {
             lo[a] + rng.uniform() * width[a]
         }));
-        let mut free = true;
-        grid.visit(&grid.bucket_of(&center), 1, |j| {
-            let other = &grains[j];
-            let reach = radius + other.radius + gap;
-            free = domain.min_image(center - other.center).norm_squared() >= reach * reach;
-            free
-        });
-        if free {
+        if placed.is_free(domain, &center, radius, gap) {
             return Some(center);
         }
     }
     None
+}
+
+/// The grains placed so far, binned by centre for the overlap test. Buckets have edges of at
+/// least the largest centre distance at which two grains can overlap, so a grain can only
+/// overlap grains in its own and the adjacent buckets.
+///
+/// Not the shared [`crate::neighbors::CellList`]: that is built once over a fixed set of
+/// points and visits every point in range, while here grains arrive one at a time between
+/// tests and a test stops at the first overlap (rebuilding a cell list as grains arrive
+/// made generation two to three times slower).
+struct Placed<const D: usize> {
+    grains: Vec<Grain<D>>,
+    min: Vector<D>,
+    edge: [f64; D],
+    counts: [usize; D],
+    periodic: [bool; D],
+    buckets: Vec<Vec<u32>>,
+}
+
+impl<const D: usize> Placed<D> {
+    /// Buckets with edges of at least `reach` (m), and at most about `8 * expected + 8`
+    /// buckets in all (coarser when needed) so that memory follows the number of grains.
+    fn new(domain: &Domain<D>, reach: f64, expected: usize) -> Self {
+        let lengths = domain.lengths();
+        let longest = lengths.iter().cloned().fold(0.0, f64::max);
+        let mut h = if reach.is_finite() && reach > 0.0 {
+            reach
+        } else {
+            longest
+        };
+        let cap = expected.saturating_mul(8).saturating_add(8);
+        let counts = loop {
+            let counts: [usize; D] = std::array::from_fn(|a| {
+                let n = (lengths[a] / h).floor();
+                if n >= 1.0 {
+                    n.min(1e6) as usize
+                } else {
+                    1
+                }
+            });
+            let total = counts.iter().fold(1usize, |t, &n| t.saturating_mul(n));
+            if total <= cap || counts.iter().all(|&n| n == 1) {
+                break counts;
+            }
+            h *= 1.25;
+        };
+        Self {
+            grains: Vec::new(),
+            min: domain.min,
+            edge: std::array::from_fn(|a| lengths[a] / counts[a] as f64),
+            counts,
+            periodic: domain.periodic,
+            buckets: vec![Vec::new(); counts.iter().product()],
+        }
+    }
+
+    /// Bucket coordinates of a centre (inside the box; wrapped on periodic axes).
+    fn bucket_of(&self, x: &Vector<D>) -> [usize; D] {
+        std::array::from_fn(|a| {
+            let n = self.counts[a] as i64;
+            let i = ((x[a] - self.min[a]) / self.edge[a]).floor() as i64;
+            if self.periodic[a] {
+                i.rem_euclid(n) as usize
+            } else {
+                i.clamp(0, n - 1) as usize
+            }
+        })
+    }
+
+    fn flat(&self, b: &[usize; D]) -> usize {
+        let mut f = 0;
+        for a in (0..D).rev() {
+            f = f * self.counts[a] + b[a];
+        }
+        f
+    }
+
+    fn push(&mut self, grain: Grain<D>) {
+        let f = self.flat(&self.bucket_of(&grain.center));
+        self.buckets[f].push(self.grains.len() as u32);
+        self.grains.push(grain);
+    }
+
+    /// Whether a grain of `radius` at `center` keeps `gap` to every placed grain (min image).
+    fn is_free(&self, domain: &Domain<D>, center: &Vector<D>, radius: f64, gap: f64) -> bool {
+        let home = self.bucket_of(center);
+        // Per axis: the first adjacent bucket (periodic: may be -1) and how many there are.
+        let mut start = [0i64; D];
+        let mut len = [0usize; D];
+        for a in 0..D {
+            let (n, b) = (self.counts[a] as i64, home[a] as i64);
+            (start[a], len[a]) = if self.periodic[a] && n > 3 {
+                (b - 1, 3)
+            } else if self.periodic[a] {
+                (0, n as usize)
+            } else {
+                let (lo, hi) = ((b - 1).max(0), (b + 1).min(n - 1));
+                (lo, (hi - lo + 1) as usize)
+            };
+        }
+        let mut off = [0usize; D];
+        loop {
+            let bucket: [usize; D] = std::array::from_fn(|a| {
+                (start[a] + off[a] as i64).rem_euclid(self.counts[a] as i64) as usize
+            });
+            for &j in &self.buckets[self.flat(&bucket)] {
+                let other = &self.grains[j as usize];
+                let reach = radius + other.radius + gap;
+                if domain.min_image(center - other.center).norm_squared() < reach * reach {
+                    return false;
+                }
+            }
+            // Next bucket (odometer, x fastest).
+            let mut a = 0;
+            loop {
+                if a == D {
+                    return true;
+                }
+                off[a] += 1;
+                if off[a] < len[a] {
+                    break;
+                }
+                off[a] = 0;
+                a += 1;
+            }
+        }
+    }
 }
 
 impl RadiusLaw {
