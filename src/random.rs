@@ -83,6 +83,18 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_rand_xoshiro_generator_gives_the_same_stream() {
+        use rand_core::{Rng as _, SeedableRng};
+        for seed in [0, 1, 2, 7, 12345, u64::MAX] {
+            let mut ours = Rng::new(seed);
+            let mut theirs = rand_xoshiro::Xoshiro256StarStar::seed_from_u64(seed);
+            for _ in 0..10_000 {
+                assert_eq!(ours.next_u64(), theirs.next_u64(), "seed {seed}");
+            }
+        }
+    }
+
+    #[test]
     fn portable_ln_matches_ln_and_the_stream_is_pinned() {
         for &x in &[
             1e-300, 1e-10, 0.001, 0.3, 0.5, 0.7, 0.99999, 1.0, 1.5, 2.0, 123.456, 1e200,
