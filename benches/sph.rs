@@ -7,6 +7,7 @@ use porekit::geometry::edt::{signed_distance, squared_distance_periodic};
 use porekit::kernel::{Kernel, KernelKind};
 use porekit::math::{Domain, Vector};
 use porekit::neighbors::NeighborList;
+use porekit::random::Rng;
 use porekit::seeding::SlitScene;
 use porekit::solvers::integrator::FlowSolver;
 use porekit::solvers::plan::{plan_run, RunSpec};
@@ -89,16 +90,8 @@ fn kernel_eval(c: &mut Criterion) {
 /// Distance transforms of a random 128^3 mask (30 % solid), open and periodic.
 fn distance_transform(c: &mut Criterion) {
     let n = 128usize;
-    let mut state = 5u64;
-    // splitmix64: a reproducible mask without a dependency.
-    let mut next = || {
-        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mask: Vec<bool> = (0..n * n * n).map(|_| next() < 0.3).collect();
+    let mut rng = Rng::new(5);
+    let mask: Vec<bool> = (0..n * n * n).map(|_| rng.uniform() < 0.3).collect();
     let mut g = c.benchmark_group("distance_transform_128_cubed");
     g.sample_size(10);
     for periodic in [[false; 3], [true; 3]] {

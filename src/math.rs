@@ -134,15 +134,6 @@ impl<const D: usize> Domain<D> {
     }
 }
 
-/// Small deterministic generator for unit tests: one step of a 64-bit LCG, uniform in [0, 1).
-#[cfg(test)]
-pub(crate) fn test_uniform(state: &mut u64) -> Real {
-    *state = state
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    (*state >> 11) as Real / (1u64 << 53) as Real
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -4,6 +4,9 @@
 
 use std::f64::consts::{LN_2, SQRT_2};
 
+use rand_core::{Rng as _, SeedableRng};
+use rand_xoshiro::Xoshiro256StarStar;
+
 /// Natural logarithm of a positive normal number with only IEEE-exact operations (the
 /// platform `ln` may differ in the last bit between systems): `x = m 2^e`, m in
 /// [sqrt(1/2), sqrt(2)), `ln m = 2 atanh((m - 1)/(m + 1))` by its series.
@@ -25,39 +28,18 @@ fn portable_ln(x: f64) -> f64 {
     2.0 * t * sum + e as f64 * LN_2
 }
 
-/// xoshiro256** seeded by splitmix64: a small, fast generator with the same stream on every
-/// platform.
-pub struct Rng {
-    s: [u64; 4],
-}
+/// xoshiro256** seeded by SplitMix64 (from `rand_xoshiro`), with uniform and normal deviates
+/// of its own so that every step is IEEE-exact.
+pub struct Rng(Xoshiro256StarStar);
 
 impl Rng {
     pub fn new(seed: u64) -> Self {
-        let mut x = seed;
-        let mut splitmix = || {
-            x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = x;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            z ^ (z >> 31)
-        };
-        Self {
-            s: [splitmix(), splitmix(), splitmix(), splitmix()],
-        }
+        Self(Xoshiro256StarStar::seed_from_u64(seed))
     }
 
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        let s = &mut self.s;
-        let result = s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
-        let t = s[1] << 17;
-        s[2] ^= s[0];
-        s[3] ^= s[1];
-        s[1] ^= s[2];
-        s[0] ^= s[3];
-        s[2] ^= t;
-        s[3] = s[3].rotate_left(45);
-        result
+        self.0.next_u64()
     }
 
     /// Uniform in [0, 1).
@@ -83,18 +65,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_rand_xoshiro_generator_gives_the_same_stream() {
-        use rand_core::{Rng as _, SeedableRng};
-        for seed in [0, 1, 2, 7, 12345, u64::MAX] {
-            let mut ours = Rng::new(seed);
-            let mut theirs = rand_xoshiro::Xoshiro256StarStar::seed_from_u64(seed);
-            for _ in 0..10_000 {
-                assert_eq!(ours.next_u64(), theirs.next_u64(), "seed {seed}");
-            }
-        }
-    }
-
-    #[test]
     fn portable_ln_matches_ln_and_the_stream_is_pinned() {
         for &x in &[
             1e-300, 1e-10, 0.001, 0.3, 0.5, 0.7, 0.99999, 1.0, 1.5, 2.0, 123.456, 1e200,
@@ -105,7 +75,15 @@ mod tests {
                 "ln({x}): {a} vs {b}"
             );
         }
-        // Golden values: the stream must stay the same on every platform and version.
+        // Golden values: a seed must give the same numbers on every platform and version
+        // (they are those of the reference xoshiro256** seeded by SplitMix64).
+        let mut b = Rng::new(7);
+        assert_eq!(b.next_u64(), 0xb358faf74ef9765a);
+        assert_eq!(b.next_u64(), 0x475c3d964f482cd2);
+        assert_eq!(b.uniform().to_bits(), 0x3feade3a6932a58f);
+        assert_eq!(b.uniform().to_bits(), 0x3fef65270e63d00e);
+        assert_eq!(b.normal().to_bits(), 0xbfd3739755916c21);
+        assert_eq!(b.normal().to_bits(), 0x3fd381c0324118c3);
         let mut a = Rng::new(1);
         assert_eq!(a.next_u64(), 0xb3f2af6d0fc710c5);
         assert_eq!(a.next_u64(), 0x853b559647364cea);

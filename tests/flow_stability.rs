@@ -5,6 +5,7 @@
 mod common;
 
 use porekit::kernel::KernelKind;
+use porekit::random::Rng;
 use porekit::scene::Scene;
 use porekit::solvers::integrator::FlowSolver;
 use porekit::solvers::params::{Sweeps, ONE_SWEEP_MAX_RE_H};
@@ -125,8 +126,8 @@ fn kernel_sums(s: &FlowSolver<2>) -> Vec<f64> {
 /// kernel gradient at the drift's midpoint, `dt` times the rate is the kernel sum's change to
 /// third order. Jittering particles (random velocities in a periodic box, little viscosity)
 /// keep the continuity density on their kernel sum; with the gradient at the end of the
-/// drift the second-order error `(dt^2/2) v.H.v` piled up: 0.275 of the rest density on
-/// average after these 3 000 steps, against 5.4e-5 at the midpoint.
+/// drift the second-order error `(dt^2/2) v.H.v` piled up: 0.278 of the rest density on
+/// average after these 3 000 steps, against 5.7e-5 at the midpoint.
 #[test]
 fn continuity_density_follows_the_kernel_sum_under_jitter() {
     let scene = common::fluid_box::<2>(16.0, 1.0, KernelKind::WendlandC2, 1.3);
@@ -142,16 +143,10 @@ fn continuity_density_follows_the_kernel_sum_under_jitter() {
     let (params, _) = plan_run(&scene, &spec, 0);
     let mut s = FlowSolver::new(&scene, params).unwrap();
     // Reproducible jitter: components uniform in [-1, 1] (Mach 0.1), zero mean.
-    let mut state = 12345u64;
-    let mut uniform = || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut rng = Rng::new(12345);
     for v in &mut s.velocity[..s.n_fluid] {
         for c in v.iter_mut() {
-            *c = uniform();
+            *c = 2.0 * rng.uniform() - 1.0;
         }
     }
     let n0 = s.eos.rest_number_density;

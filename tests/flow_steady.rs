@@ -8,6 +8,7 @@ mod common;
 use porekit::io::image::{write_png, RawImage};
 use porekit::kernel::KernelKind;
 use porekit::math::{Real, Vector};
+use porekit::random::Rng;
 use porekit::scene::Scene;
 use porekit::solvers::integrator::FlowSolver;
 use porekit::solvers::krylov::{Method, Stop};
@@ -51,13 +52,8 @@ fn slit_matches_plane_poiseuille() {
 
 /// A periodic 2D image of random overlapping disks (`n` pixels square, solid value 255).
 fn disk_image(n: usize, disks: usize, radius: Real, seed: u64) -> RawImage {
-    let mut s = seed;
-    let mut next = || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 11) as Real / (1u64 << 53) as Real
-    };
+    let mut rng = Rng::new(seed);
+    let mut next = || rng.uniform();
     let centres: Vec<(Real, Real)> = (0..disks)
         .map(|_| (n as Real * next(), n as Real * next()))
         .collect();
@@ -154,14 +150,9 @@ fn steady_k_is_independent_of_threads_and_initial_guess() {
         two.to_bits(),
         "1 thread {one:e}, 2 threads {two:e}"
     );
-    let mut seed = 3u64;
+    let mut rng = Rng::new(3);
     let guess: Vec<Real> = (0..3 * scene.particles.n_fluid + 1)
-        .map(|_| {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as Real / (1u64 << 53) as Real - 0.5
-        })
+        .map(|_| rng.uniform() - 0.5)
         .collect();
     let from_guess = solve(Some(&guess));
     let diff = (from_guess / two - 1.0).abs();

@@ -243,10 +243,8 @@ mod tests {
     use super::*;
 
     fn random_mask(n: usize, density: f64, seed: u64) -> Vec<bool> {
-        let mut s = seed;
-        (0..n)
-            .map(|_| crate::math::test_uniform(&mut s) < density)
-            .collect()
+        let mut rng = crate::random::Rng::new(seed);
+        (0..n).map(|_| rng.uniform() < density).collect()
     }
 
     fn coords(mut idx: usize, dims: &[usize]) -> Vec<i64> {

@@ -276,8 +276,8 @@ mod tests {
     use crate::math::Domain;
 
     fn jittered_lattice(nx: usize, ny: usize) -> Vec<Vector<2>> {
-        let mut s = 12345u64;
-        let mut next = || crate::math::test_uniform(&mut s) - 0.5;
+        let mut rng = crate::random::Rng::new(12345);
+        let mut next = || rng.uniform() - 0.5;
         let mut pts = Vec::new();
         for y in 0..ny {
             for x in 0..nx {

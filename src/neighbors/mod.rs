@@ -371,8 +371,8 @@ mod tests {
     use super::*;
 
     fn random_points<const D: usize>(n: usize, domain: &Domain<D>, seed: u64) -> Vec<Vector<D>> {
-        let mut s = seed;
-        let mut next = || crate::math::test_uniform(&mut s);
+        let mut rng = crate::random::Rng::new(seed);
+        let mut next = || rng.uniform();
         (0..n)
             .map(|_| {
                 let mut x = Vector::<D>::zeros();

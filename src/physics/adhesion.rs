@@ -150,8 +150,8 @@ mod tests {
             Vector::<2>::new(24.0, 40.0),
             [true, false],
         );
-        let mut seed = 7u64;
-        let mut jitter = || 0.2 * (crate::math::test_uniform(&mut seed) - 0.5);
+        let mut rng = crate::random::Rng::new(7);
+        let mut jitter = || 0.2 * (rng.uniform() - 0.5);
         let (mut fluid, mut walls) = (Vec::new(), Vec::new());
         for y in 0..16 {
             for x in 0..24 {

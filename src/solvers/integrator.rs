@@ -631,11 +631,11 @@ mod tests {
         let nf = s.n_fluid;
         let support = s.kernel.support;
         // Random velocities of a tenth of the sound speed, so neighbours approach each other.
-        let mut seed = 99u64;
+        let mut rng = crate::random::Rng::new(99);
         let c = s.eos.sound_speed;
         for v in &mut s.velocity[..nf] {
             for a in 0..2 {
-                v[a] = 0.2 * c * (crate::math::test_uniform(&mut seed) - 0.5);
+                v[a] = 0.2 * c * (rng.uniform() - 0.5);
             }
         }
         for _ in 0..600 {
