@@ -329,6 +329,22 @@ fn tiff_3d_stack() {
     check_spheres_3d(&info);
 }
 
+/// Meshes the spheres volume of [`spheres_3d`] stored raw at `raw` as `dtype` samples.
+fn mesh_raw_spheres(dir: &Path, name: &str, raw: &Path, dtype: &str, extra: &[&str]) -> Value {
+    let mut args = vec![
+        "--image",
+        s(raw),
+        "--voxel-size",
+        VOXEL_ARG,
+        "--dims",
+        "20,14,12",
+        "--dtype",
+        dtype,
+    ];
+    args.extend_from_slice(extra);
+    mesh_ok(dir, name, &args)
+}
+
 #[test]
 fn raw_u8_volume() {
     let dir = tempfile::tempdir().unwrap();
@@ -336,21 +352,7 @@ fn raw_u8_volume() {
     let img = spheres_3d(SOLID);
     let bytes: Vec<u8> = img.data.iter().map(|&v| v as u8).collect();
     std::fs::write(&raw, bytes).unwrap();
-    let info = mesh_ok(
-        dir.path(),
-        "scene",
-        &[
-            "--image",
-            s(&raw),
-            "--voxel-size",
-            VOXEL_ARG,
-            "--dims",
-            "20,14,12",
-            "--dtype",
-            "u8",
-        ],
-    );
-    check_spheres_3d(&info);
+    check_spheres_3d(&mesh_raw_spheres(dir.path(), "scene", &raw, "u8", &[]));
 }
 
 #[test]
@@ -361,39 +363,11 @@ fn raw_u16_volume() {
     let img = spheres_3d(1000);
     let bytes: Vec<u8> = img.data.iter().flat_map(|v| v.to_le_bytes()).collect();
     std::fs::write(&raw, bytes).unwrap();
-    let info = mesh_ok(
-        dir.path(),
-        "scene",
-        &[
-            "--image",
-            s(&raw),
-            "--voxel-size",
-            VOXEL_ARG,
-            "--dims",
-            "20,14,12",
-            "--dtype",
-            "u16",
-        ],
-    );
-    check_spheres_3d(&info);
+    check_spheres_3d(&mesh_raw_spheres(dir.path(), "scene", &raw, "u16", &[]));
     // The one solid value, given explicitly, is the same segmentation.
-    let info2 = mesh_ok(
-        dir.path(),
-        "scene_sv",
-        &[
-            "--image",
-            s(&raw),
-            "--voxel-size",
-            VOXEL_ARG,
-            "--dims",
-            "20,14,12",
-            "--dtype",
-            "u16",
-            "--solid-value",
-            "1000",
-        ],
-    );
-    check_spheres_3d(&info2);
+    let extra = ["--solid-value", "1000"];
+    let info = mesh_raw_spheres(dir.path(), "scene_sv", &raw, "u16", &extra);
+    check_spheres_3d(&info);
 }
 
 #[test]
