@@ -99,6 +99,21 @@ impl<const D: usize> Adhesion<D> {
         self.fits = order.iter().map(|&o| old[o as usize]).collect();
     }
 
+    /// Where each particle's fit was made.
+    pub fn fit_origins(&self) -> Vec<Vector<D>> {
+        self.fits.iter().map(|f| f.origin).collect()
+    }
+
+    /// Fit every particle `i` again about `origins[i]` (a fit is a function of its origin, so
+    /// this repeats fits made there before exactly).
+    pub fn refit_at(&mut self, origins: &[Vector<D>]) {
+        let (walls, table) = (&self.walls, &self.table);
+        self.fits = origins
+            .par_iter()
+            .map(|x| Fit::at(walls, table, x))
+            .collect();
+    }
+
     /// `accel[i] += scale(i) G(x_i)` for every fluid particle `i` at `fluid[i]`, fitting
     /// again those that moved the refit distance from their fit.
     pub fn add_to(

@@ -24,7 +24,7 @@ use crate::physics::momentum::{pair_factors, Fields, MomentumSweep, SweepOut};
 use crate::physics::wall::{extrapolate, WallState};
 use crate::physics::{lattice_laplacian_factor, lattice_number_density, PairKernels};
 use crate::scene::Scene;
-use crate::solvers::model::{Model, ModelSetup, SinglePhase, TwoPhase};
+use crate::solvers::model::{Model, ModelSetup, ModelState, SinglePhase, TwoPhase};
 use crate::solvers::params::{DensityMethod, FlowParams, TwoPhaseParams};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -77,6 +77,35 @@ impl Lap {
         self.0 = now;
     }
 }
+
+/// Everything the steps to come depend on, in the solver's current particle numbering (the
+/// work arrays each step recomputes left out): a solver restored from it on the same scene
+/// and parameters takes the same steps as the one it was saved from, bit for bit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolverState<const D: usize> {
+    pub time: Real,
+    pub steps: usize,
+    pub neighbor_builds: usize,
+    /// Fluid then wall, as [`FlowSolver::positions`] and the fields after it.
+    pub positions: Vec<Vector<D>>,
+    pub velocity: Vec<Vector<D>>,
+    pub number_density: Vec<Real>,
+    pub pressure: Vec<Real>,
+    /// Fluid accelerations of the last force evaluation: the next step's first half kick.
+    pub accel: Vec<Vector<D>>,
+    /// Fluid `dn/dt` of the last sweep (continuity runs; empty with summation).
+    pub density_rate: Vec<Real>,
+    /// Scene index of each fluid particle.
+    pub fluid_id: Vec<u32>,
+    /// Fluid positions at the last neighbour build: the lists are built again from them.
+    pub built_at: Vec<Vector<D>>,
+    pub model: ModelState<D>,
+}
+
+/// Why a saved state does not fit a solver.
+#[derive(Debug, thiserror::Error)]
+#[error("the saved solver state does not fit this run: {0}")]
+pub struct StateMismatch(pub String);
 
 /// A two-phase run.
 pub type TwoPhaseSolver<const D: usize> = FlowSolver<D, TwoPhase<D>>;
@@ -244,13 +273,24 @@ impl<const D: usize, M: Model<D>> FlowSolver<D, M> {
     }
 
     fn rebuild_neighbors(&mut self) -> Result<(), NeighborError> {
+        let nf = self.n_fluid;
+        let fluid_cells = CellList::new(&self.positions[..nf], &self.domain, self.list_radius())?;
+        self.renumber_fluid(fluid_cells.cell_order());
+        self.build_lists(fluid_cells.into_cell_numbering())
+    }
+
+    /// Range of the neighbour lists: the kernel support plus the skin.
+    fn list_radius(&self) -> Real {
+        self.kernel.support + self.params.skin
+    }
+
+    /// Build every list from the current positions, the fluid already in the cell order of
+    /// `fluid_cells`.
+    fn build_lists(&mut self, fluid_cells: CellList<D>) -> Result<(), NeighborError> {
         // Both lists hold every pair that may come within their range before the next
         // rebuild; a pair farther apart than `radius` at the build stays beyond the support.
-        let radius = self.kernel.support + self.params.skin;
+        let radius = self.list_radius();
         let nf = self.n_fluid;
-        let fluid_cells = CellList::new(&self.positions[..nf], &self.domain, radius)?;
-        self.renumber_fluid(fluid_cells.cell_order());
-        let fluid_cells = fluid_cells.into_cell_numbering();
         let all = CellList::new(&self.positions, &self.domain, radius)?;
         self.pairs = HalfList::from_cells(&all, &self.positions, nf);
         self.model
@@ -259,6 +299,108 @@ impl<const D: usize, M: Model<D>> FlowSolver<D, M> {
         self.built_at.clear();
         self.built_at.extend_from_slice(&self.positions[..nf]);
         self.neighbor_builds += 1;
+        Ok(())
+    }
+
+    /// The state the steps to come depend on.
+    pub fn save(&self) -> SolverState<D> {
+        SolverState {
+            time: self.time,
+            steps: self.steps,
+            neighbor_builds: self.neighbor_builds,
+            positions: self.positions.clone(),
+            velocity: self.velocity.clone(),
+            number_density: self.number_density.clone(),
+            pressure: self.pressure.clone(),
+            accel: self.accel.clone(),
+            density_rate: self.density_rate.clone(),
+            fluid_id: self.fluid_id.clone(),
+            built_at: self.built_at.clone(),
+            model: self.model.save(),
+        }
+    }
+
+    /// Take up `state` from [`FlowSolver::save`] of a run on the same scene with the same
+    /// parameters. The neighbour lists are built again from the positions of the last
+    /// build; the fluid is in cell order there already, so the build renumbers nothing and
+    /// the lists, and with them every sum, come out as they were.
+    pub fn restore(&mut self, state: SolverState<D>) -> Result<(), StateMismatch> {
+        let (n, nf) = (self.positions.len(), self.n_fluid);
+        let lengths = [
+            ("positions", state.positions.len(), n),
+            ("velocity", state.velocity.len(), n),
+            ("number_density", state.number_density.len(), n),
+            ("pressure", state.pressure.len(), n),
+            ("acceleration", state.accel.len(), nf),
+            (
+                "density_rate",
+                state.density_rate.len(),
+                self.density_rate.len(),
+            ),
+            ("fluid_id", state.fluid_id.len(), nf),
+            ("built_at", state.built_at.len(), nf),
+        ];
+        for (name, got, want) in lengths {
+            if got != want {
+                return Err(StateMismatch(format!(
+                    "{name} has {got} entries, this run {want}"
+                )));
+            }
+        }
+        let mut seen = vec![false; nf];
+        for &id in &state.fluid_id {
+            match seen.get_mut(id as usize) {
+                Some(s) if !*s => *s = true,
+                _ => {
+                    return Err(StateMismatch(format!(
+                        "fluid_id is not a permutation of 0..{nf} (at {id})"
+                    )))
+                }
+            }
+        }
+        // The walls never move: the saved ones must be this scene's.
+        if state.positions[nf..] != self.positions[nf..] {
+            return Err(StateMismatch(
+                "the wall particles are not this scene's".into(),
+            ));
+        }
+        // From here on a failure leaves the solver unusable; the caller gives the run up.
+        self.model.restore(&state.model).map_err(StateMismatch)?;
+        self.positions = state.positions;
+        self.velocity = state.velocity;
+        self.number_density = state.number_density;
+        self.pressure = state.pressure;
+        self.accel = state.accel;
+        self.density_rate = state.density_rate;
+        self.fluid_id = state.fluid_id;
+        // The lists as the last build made them: from the positions of then.
+        let now: Vec<Vector<D>> = self.positions[..nf].to_vec();
+        self.positions[..nf].copy_from_slice(&state.built_at);
+        let built = CellList::new(&self.positions[..nf], &self.domain, self.list_radius())
+            .map_err(|e| StateMismatch(e.to_string()))
+            .and_then(|cells| {
+                let in_order = cells
+                    .cell_order()
+                    .iter()
+                    .enumerate()
+                    .all(|(k, &i)| k == i as usize);
+                if in_order {
+                    Ok(cells.into_cell_numbering())
+                } else {
+                    Err(StateMismatch(
+                        "the fluid is not in the cell order of its last neighbour build".into(),
+                    ))
+                }
+            })
+            .and_then(|cells| {
+                self.build_lists(cells)
+                    .map_err(|e| StateMismatch(e.to_string()))
+            });
+        self.positions[..nf].copy_from_slice(&now);
+        built?;
+        self.time = state.time;
+        self.steps = state.steps;
+        self.neighbor_builds = state.neighbor_builds;
         Ok(())
     }
 

@@ -66,6 +66,23 @@ pub trait Model<const D: usize>: Send + Sync + Sized {
     /// The capillary-wave limit of the time step (s) at smoothing length `h` for the lightest
     /// phase's density `rho_min`; none without an interface.
     fn capillary_dt(&self, h: Real, rho_min: Real) -> Option<Real>;
+    /// The model's state that the steps to come depend on (for checkpoints).
+    fn save(&self) -> ModelState<D>;
+    /// Take up a state from [`Model::save`] of the same model on the same particles.
+    fn restore(&mut self, state: &ModelState<D>) -> Result<(), String>;
+}
+
+/// What a model carries from step to step beyond the integrator's fields, per fluid
+/// particle in the solver's current numbering; empty for one phase.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ModelState<const D: usize> {
+    /// Phase (0 or 1) of each fluid particle.
+    pub phases: Vec<u8>,
+    /// Where each fluid particle's wall-field fit was made (`physics::adhesion`); the fit
+    /// itself is a function of that position, so it is recomputed, not stored.
+    pub fit_origins: Vec<Vector<D>>,
+    /// Particle fits so far (diagnostics).
+    pub fits: usize,
 }
 
 /// One fluid.
@@ -124,6 +141,18 @@ impl<const D: usize> Model<D> for SinglePhase {
 
     fn capillary_dt(&self, _: Real, _: Real) -> Option<Real> {
         None
+    }
+
+    fn save(&self) -> ModelState<D> {
+        ModelState::default()
+    }
+
+    fn restore(&mut self, state: &ModelState<D>) -> Result<(), String> {
+        if state.phases.is_empty() && state.fit_origins.is_empty() {
+            Ok(())
+        } else {
+            Err("a two-phase state cannot be restored into a single-phase run".into())
+        }
     }
 }
 
@@ -270,5 +299,31 @@ impl<const D: usize> Model<D> for TwoPhase<D> {
             let tau = rho_min * h * h * h / (2.0 * std::f64::consts::PI * sigma);
             0.25 * tau.sqrt()
         })
+    }
+
+    fn save(&self) -> ModelState<D> {
+        ModelState {
+            phases: self.phases.clone(),
+            fit_origins: self.adhesion.fit_origins(),
+            fits: self.adhesion.particle_fits,
+        }
+    }
+
+    fn restore(&mut self, state: &ModelState<D>) -> Result<(), String> {
+        let n = self.phases.len();
+        if state.phases.len() != n || state.fit_origins.len() != n {
+            return Err(format!(
+                "{} phases and {} wall-field fits for {n} fluid particles",
+                state.phases.len(),
+                state.fit_origins.len()
+            ));
+        }
+        if let Some(p) = state.phases.iter().find(|&&p| p > 1) {
+            return Err(format!("phase {p} (fluid phases are 0 and 1)"));
+        }
+        self.phases.clone_from(&state.phases);
+        self.adhesion.refit_at(&state.fit_origins);
+        self.adhesion.particle_fits = state.fits;
+        Ok(())
     }
 }
