@@ -1,6 +1,7 @@
-//! Stop signals: `porekit flow` stopped by SIGINT or SIGTERM writes its state and a
-//! flow.json marked interrupted and exits 130 or 143; a steady solve resumed from its
-//! checkpoint ends on the uninterrupted solve's result, bit for bit.
+//! Stop signals: `porekit flow` stopped by SIGINT or SIGTERM writes its state, a checkpoint
+//! and a flow.json marked interrupted and exits 130 or 143; a steady solve or a Lagrangian
+//! run resumed from its checkpoint ends on the uninterrupted run's result, bit for bit, and a
+//! checkpoint of another solver, scene, axis or setting is refused.
 
 mod common;
 
@@ -168,7 +169,8 @@ fn sigterm_stops_a_lagrangian_run_with_its_state_written() {
     assert_eq!(j["interrupted"], true, "{j}");
     assert!(j["runs"][0]["steps"].as_u64().unwrap() > 0, "{j}");
     assert!(out_dir.join("state.h5").is_file());
-    assert!(!out_dir.join("checkpoint.h5").exists());
+    let kind = porekit::io::checkpoint::checkpoint_kind(&out_dir.join("checkpoint.h5")).unwrap();
+    assert_eq!(kind, porekit::io::checkpoint::CheckpointKind::Lagrangian);
 }
 
 /// SIGINT stops a drainage between samples (the solver checks the stop after every step):
@@ -205,4 +207,149 @@ fn sigint_stops_a_drainage_with_its_results_written() {
     assert_eq!(j["interrupted"], true, "{j}");
     assert_eq!(j["converged"], false, "{j}");
     assert!(out_dir.join("state.h5").is_file() && out_dir.join("relperm.csv").is_file());
+}
+
+fn assert_ok(o: &std::process::Output) {
+    common::assert_ok(o)
+}
+
+/// Exit 1 with a message that contains every one of `words`.
+fn assert_refused(o: &std::process::Output, words: &[&str]) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    for w in words {
+        assert!(err.contains(w), "no {w:?} in: {err}");
+    }
+}
+
+fn refs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+fn velocity_bits(state: &Path) -> Vec<u64> {
+    porekit::io::scene_file::read_particle_field(state, "velocity")
+        .unwrap()
+        .iter()
+        .map(|v| v.to_bits())
+        .collect()
+}
+
+/// A Lagrangian run to its step cap; the same run stopped by SIGINT after its first
+/// checkpoint (one per sample with `--checkpoint-every 0`) and resumed: flow.json's k, the
+/// step and neighbour-build counts and every velocity in state.h5 equal the uninterrupted
+/// run's to the bit. The tolerance is out of reach, so both runs end at the cap.
+#[test]
+fn sigint_checkpoints_a_lagrangian_run_and_resume_repeats_it_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = scene(dir.path());
+    let run = |out: &Path, more: &[&str]| -> Vec<String> {
+        let mut args: Vec<String> = ["flow", s(&scene), "-o", s(out), "--solver", "lagrangian"]
+            .iter()
+            .map(|a| a.to_string())
+            .collect();
+        args.extend(
+            ["--tolerance", "1e-12", "--max-steps", "12000"]
+                .iter()
+                .chain(more)
+                .map(|a| a.to_string()),
+        );
+        args
+    };
+
+    let whole = dir.path().join("whole");
+    let mut args = vec!["-q".to_string()];
+    args.extend(run(&whole, &[]));
+    assert_ok(&common::porekit(&refs(&args)));
+
+    let cut = dir.path().join("cut");
+    let mut child = spawn(&refs(&run(&cut, &["--checkpoint-every", "0"])));
+    wait_for(&cut.join("checkpoint.h5"), &mut child);
+    signal(&child, "INT");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    assert_eq!(flow_json(&cut)["interrupted"], true);
+    let saved = cut.join("checkpoint.h5");
+    let kept = dir.path().join("kept.h5");
+    std::fs::copy(&saved, &kept).unwrap();
+
+    let mut args = vec!["-q".to_string()];
+    args.extend(run(&cut, &["--resume"]));
+    assert_ok(&common::porekit(&refs(&args)));
+    let (a, b) = (flow_json(&cut), flow_json(&whole));
+    assert!(a["resumed_from_step"].as_u64().unwrap() > 0, "{a}");
+    assert_eq!(b["resumed_from_step"], Value::Null);
+    for key in ["steps", "neighbor_builds", "converged", "simulated_time_s"] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+    let bits = |j: &Value| j["permeability_m2"].as_f64().unwrap().to_bits();
+    assert_eq!(
+        bits(&a),
+        bits(&b),
+        "{} vs {}",
+        a["permeability_m2"],
+        b["permeability_m2"]
+    );
+    assert!(velocity_bits(&cut.join("state.h5")) == velocity_bits(&whole.join("state.h5")));
+    assert!(!saved.exists(), "a finished run removes its checkpoint");
+
+    // The kept checkpoint is refused by name for another axis, setting, scene or solver,
+    // and a refused resume leaves it in place and writes nothing.
+    let other = dir.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::copy(&kept, other.join("checkpoint.h5")).unwrap();
+    let resume = |more: &[&str]| {
+        let mut args = vec!["-q".to_string()];
+        args.extend(run(&other, &[&["--resume"][..], more].concat()));
+        common::porekit(&refs(&args))
+    };
+    assert_refused(
+        &resume(&["--axis", "y"]),
+        &["checkpoint.h5", "along x", "--axis"],
+    );
+    assert_refused(
+        &resume(&["--viscosity", "0.002"]),
+        &["checkpoint.h5", "viscosity_pa_s", "1e-3", "2e-3"],
+    );
+    let edited = dir.path().join("edited.h5");
+    std::fs::copy(&scene, &edited).unwrap();
+    hdf5::File::append(&edited)
+        .unwrap()
+        .new_attr::<u64>()
+        .create("note")
+        .and_then(|a| a.write_scalar(&1))
+        .unwrap();
+    let mut args = vec!["-q".to_string()];
+    args.extend(run(&other, &["--resume"]));
+    args[2] = s(&edited).to_string();
+    assert_refused(
+        &common::porekit(&refs(&args)),
+        &["checkpoint.h5", "another scene file", "SHA-256"],
+    );
+    let steady = porekit::io::checkpoint::Checkpoint {
+        iterations: 20,
+        method: "gmres(20)".into(),
+        tolerance: 1e-4,
+        axis: 0,
+        unknowns: vec![0.0; 3],
+    };
+    let steady_dir = dir.path().join("steady");
+    std::fs::create_dir(&steady_dir).unwrap();
+    porekit::io::checkpoint::write_checkpoint(&steady_dir.join("checkpoint.h5"), &steady).unwrap();
+    let mut args = vec!["-q".to_string()];
+    args.extend(run(&steady_dir, &["--resume"]));
+    assert_refused(
+        &common::porekit(&refs(&args)),
+        &["checkpoint.h5", "steady solver", "--solver steady"],
+    );
+    let left: Vec<_> = std::fs::read_dir(&other)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left, ["checkpoint.h5"], "a refused resume writes nothing");
+    assert_eq!(
+        std::fs::read(other.join("checkpoint.h5")).unwrap(),
+        std::fs::read(&kept).unwrap()
+    );
 }

@@ -83,14 +83,15 @@ pub struct FlowArgs {
     #[arg(long)]
     #[serde(default)]
     pub vtk: bool,
-    /// Steady solver: continue from the checkpoint in the output directory
-    /// (`checkpoint.h5`, written every --checkpoint-every seconds and on SIGINT/SIGTERM);
-    /// with GMRES the result is the uninterrupted run's, bit for bit.
+    /// Continue from the checkpoint in the output directory (`checkpoint.h5`, written every
+    /// --checkpoint-every seconds and on SIGINT/SIGTERM); the result is the uninterrupted
+    /// run's, bit for bit (steady solver: with GMRES). A checkpoint of another solver, scene,
+    /// axis or setting is refused.
     #[arg(long)]
     #[serde(default)]
     pub resume: bool,
-    /// Steady solver: wall seconds between checkpoints (0: at every GMRES restart)
-    /// [default: 300]
+    /// Wall seconds between checkpoints (0: at every GMRES restart, or every sample of the
+    /// Lagrangian solver) [default: 300]
     #[arg(long, value_name = "SECONDS")]
     pub checkpoint_every: Option<f64>,
 }

@@ -212,7 +212,7 @@ fn describe_datasets(
 }
 
 /// Attributes of any value type on `loc`.
-fn put_attrs(loc: &hdf5::Location, attrs: &[(&str, AttrValue)]) -> Result<(), String> {
+pub(super) fn put_attrs(loc: &hdf5::Location, attrs: &[(&str, AttrValue)]) -> Result<(), String> {
     for (name, value) in attrs {
         match value {
             AttrValue::F64(v) => put_scalar(loc, name, *v)?,

@@ -11,6 +11,7 @@ use crate::pipeline::figures::{
     lagrangian_convergence_figure, steady_convergence_figure, RunStatus,
 };
 use crate::pipeline::interrupt::{self, Interrupted, Signal};
+use crate::pipeline::resume::{self, RunIdentity, Schedule};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
@@ -20,6 +21,7 @@ use crate::solvers::integrator::FlowSolver;
 use crate::solvers::krylov::{Method, Stop};
 use crate::solvers::params::FlowParams;
 use crate::solvers::plan::{expected_reynolds, plan_run, pore_length, RunSpec};
+use crate::solvers::sampler::PointRef;
 use crate::solvers::steady::{Progress, StokesSolution, StokesSystem};
 use crate::solvers::FlowSolverKind;
 use crate::units::Units;
@@ -282,9 +284,6 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     if solver == FlowSolverKind::Steady && re >= FlowSolverKind::STEADY_MAX_REYNOLDS {
         warn!("expected pore Reynolds number {re:.3} >= 1: the steady solver leaves inertia out; --solver lagrangian includes it");
     }
-    if s.resume && solver == FlowSolverKind::Lagrangian {
-        bail!("--resume continues a steady solve from its checkpoint; the Lagrangian solver keeps no checkpoint (drop --resume, or use --solver steady)");
-    }
     let written = ["", "-x", "-y", "-z"].into_iter().flat_map(|sfx| {
         [
             "flow.json".to_string(),
@@ -400,7 +399,7 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
                     .join(format!("checkpoint{}.h5", suffix(a)))
                     .exists())
                 {
-                    "; run again with --resume to continue the steady solve from its checkpoint"
+                    "; run again with --resume to continue from the checkpoint"
                 } else {
                     ""
                 }
@@ -434,35 +433,98 @@ fn run_axis<const D: usize>(
         ctl.tolerance
     );
     let start = Instant::now();
+    let checkpoint_path = s.output.join(format!("checkpoint{suffix}.h5"));
+    let identity = RunIdentity::new(
+        "flow",
+        &s.scene,
+        (D, axis),
+        (scene.particles.len(), scene.particles.n_fluid),
+        lagrangian_identity(&params, &ctl, axis),
+    );
+    let resumed = if s.resume {
+        let r = resume::load::<D, Sample>(&checkpoint_path, &identity)?;
+        match &r {
+            Some(r) => info!(
+                "--resume: continuing from {} at step {}",
+                checkpoint_path.display(),
+                r.state.steps
+            ),
+            None => info!(
+                "--resume: no checkpoint {} (the run along {} finished or never started): starting from rest",
+                checkpoint_path.display(),
+                axis_name(axis)
+            ),
+        }
+        r
+    } else {
+        None
+    };
     let mut solver = FlowSolver::new(scene, params.clone())
         .map_err(|e| NumericsFailure(format!("setting up the flow: {e}")))?;
+    let resumed_from = resumed.as_ref().map(|r| r.state.steps);
+    let resume_point = match resumed {
+        Some(r) => {
+            solver
+                .restore(r.state)
+                .with_context(|| checkpoint_path.display().to_string())?;
+            Some(r.point)
+        }
+        None => None,
+    };
     if let Some(flag) = interrupt::flag() {
         solver.cancel_on(flag);
     }
     let mut last_good = Snapshot::of(&solver);
     let mut last_print = Instant::now();
-    let mut history: Vec<Sample> = Vec::new();
-    let outcome = solver.run_to_steady(&ctl, |sv, smp| {
-        last_good = Snapshot::of(sv);
-        history.push(smp.clone());
-        if last_print.elapsed().as_secs_f64() > 5.0 {
-            last_print = Instant::now();
-            info!(
-                "  step {:>8}  t = {:.4e} {}  U_D = {:.4e} {}  k = {:.4e} {}",
-                smp.step,
-                smp.time,
-                u.label("s"),
-                smp.darcy_velocity,
-                u.label("m/s"),
-                darcy_permeability(params.viscosity, params.density, g, smp.darcy_velocity),
-                u.label("m^2")
-            );
+    let mut history: Vec<Sample> = resume_point
+        .as_ref()
+        .map_or_else(Vec::new, |p| p.samples.clone());
+    let mut schedule = Schedule::new(s.checkpoint_every);
+    let mut checkpoint_error = None;
+    let mut on_point = |sv: &FlowSolver<D>, point: PointRef<'_, Sample>| {
+        if !schedule.due_or_stopping() {
+            return ControlFlow::Continue(());
         }
-        match interrupt::requested() {
-            Some(_) => ControlFlow::Break(()),
-            None => ControlFlow::Continue(()),
+        match resume::write(&checkpoint_path, &identity, &sv.save(), point, &[]) {
+            Ok(()) => {
+                schedule.written();
+                ControlFlow::Continue(())
+            }
+            Err(e) => {
+                checkpoint_error = Some(e);
+                ControlFlow::Break(())
+            }
         }
-    });
+    };
+    let outcome = solver.run_to_steady_from(
+        &ctl,
+        resume_point,
+        |sv, smp| {
+            last_good = Snapshot::of(sv);
+            history.push(smp.clone());
+            if last_print.elapsed().as_secs_f64() > 5.0 {
+                last_print = Instant::now();
+                info!(
+                    "  step {:>8}  t = {:.4e} {}  U_D = {:.4e} {}  k = {:.4e} {}",
+                    smp.step,
+                    smp.time,
+                    u.label("s"),
+                    smp.darcy_velocity,
+                    u.label("m/s"),
+                    darcy_permeability(params.viscosity, params.density, g, smp.darcy_velocity),
+                    u.label("m^2")
+                );
+            }
+            match interrupt::requested() {
+                Some(_) => ControlFlow::Break(()),
+                None => ControlFlow::Continue(()),
+            }
+        },
+        &mut on_point,
+    );
+    if let Some(e) = checkpoint_error {
+        return Err(e);
+    }
     let state_path = s.output.join(format!("state{suffix}.h5"));
     let outcome = match outcome {
         Ok(o) => o,
@@ -548,12 +610,20 @@ fn run_axis<const D: usize>(
                 state_path.display()
             ))
         })?;
+        resume::remove(&checkpoint_path)?;
+    } else if checkpoint_path.exists() {
+        info!(
+            "wrote {} (step {}): --resume continues from it",
+            checkpoint_path.display(),
+            solver.steps
+        );
     }
     if s.vtk {
         write_flow_vtu(&s.output.join(format!("flow{suffix}.vtu")), scene, &snap)?;
     }
     let mut result = core.with(json!({
         "interrupted": interrupted.is_some(),
+        "resumed_from_step": resumed_from,
         "steps": steps,
         "simulated_time_s": solver.time,
         "particle_steps_per_s": n_fluid as Real * steps as Real / wall,
@@ -612,7 +682,7 @@ fn run_axis_steady<const D: usize>(
     let mut history: Vec<Progress> = Vec::new();
     // The last point to resume from, kept for the checkpoint written on a stop signal.
     let mut restart_point: Option<Checkpoint> = resumed.clone();
-    let mut last_checkpoint = Instant::now();
+    let mut schedule = Schedule::new(s.checkpoint_every);
     let mut checkpoint_error = None;
     let guess = resumed.as_ref().map(|c| c.unknowns.as_slice());
     let sol = system.solve(
@@ -629,7 +699,7 @@ fn run_axis_steady<const D: usize>(
             );
             let stopping = interrupt::requested().is_some();
             if let Some(point) = point {
-                let due = last_checkpoint.elapsed().as_secs_f64() >= s.checkpoint_every;
+                let due = schedule.due();
                 // Copy the iterate only when it is written or kept: every GMRES restart (the
                 // exact point a stop mid-cycle goes back to), or a BiCGSTAB iteration that is
                 // due or stopping.
@@ -646,7 +716,7 @@ fn run_axis_steady<const D: usize>(
                             checkpoint_error = Some(e);
                             return ControlFlow::Break(());
                         }
-                        last_checkpoint = Instant::now();
+                        schedule.written();
                     }
                     restart_point = Some(c);
                 }
@@ -934,6 +1004,21 @@ fn write_state<const D: usize>(
         parameters: &parameters,
     };
     state::write_state(path, scene, snap, &record)
+}
+
+/// What a Lagrangian checkpoint must match: the shared parameters and the sampling window
+/// (the stopping rule may change between a run and its resume).
+fn lagrangian_identity<const D: usize>(
+    params: &FlowParams<D>,
+    ctl: &crate::solvers::plan::SteadyControl,
+    axis: usize,
+) -> Vec<(&'static str, AttrValue)> {
+    let mut p = state::flow_parameters(params, axis);
+    p.extend([
+        ("window_s", AttrValue::F64(ctl.window.length)),
+        ("window_samples", AttrValue::U64(ctl.window.samples as u64)),
+    ]);
+    p
 }
 
 /// The `/parameters` of a Lagrangian run beyond the shared ones.

@@ -8,6 +8,7 @@ pub mod info;
 pub mod interrupt;
 pub mod mesh;
 pub mod relperm;
+pub mod resume;
 pub mod state;
 pub mod summary;
 

@@ -5,7 +5,10 @@ use crate::math::Real;
 use crate::solvers::integrator::{FlowSolver, Instability};
 use crate::solvers::model::SinglePhase;
 use crate::solvers::plan::SteadyControl;
-use crate::solvers::sampler::{run_windowed, window_mean, Protocol, Sampled};
+use crate::solvers::sampler::{
+    run_windowed, run_windowed_from, window_mean, OnResumePoint, Protocol, ResumePoint, Row,
+    Sampled,
+};
 use std::ops::ControlFlow;
 
 /// One row of the run history.
@@ -17,6 +20,36 @@ pub struct Sample {
     pub darcy_velocity: Real,
     pub kinetic_energy: Real,
     pub max_density_error: Real,
+}
+
+impl Row for Sample {
+    const COLUMNS: &'static [&'static str] = &[
+        "step",
+        "time",
+        "darcy_velocity",
+        "kinetic_energy",
+        "max_density_error",
+    ];
+
+    fn to_row(&self) -> Vec<Real> {
+        vec![
+            self.step as Real,
+            self.time,
+            self.darcy_velocity,
+            self.kinetic_energy,
+            self.max_density_error,
+        ]
+    }
+
+    fn from_row(row: &[Real]) -> Self {
+        Self {
+            step: row[0] as usize,
+            time: row[1],
+            darcy_velocity: row[2],
+            kinetic_energy: row[3],
+            max_density_error: row[4],
+        }
+    }
 }
 
 /// Steady when the mean Darcy velocity of the last window differs from that of the window
@@ -68,5 +101,29 @@ impl<const D: usize> FlowSolver<D> {
             tolerance: ctl.tolerance,
         };
         run_windowed(self, &mut protocol, ctl.window, ctl.max_steps, on_sample)
+    }
+
+    /// [`FlowSolver::run_to_steady`] from `resume` (the solver restored to its state), with
+    /// every point it could be resumed from shown to `on_point`.
+    pub fn run_to_steady_from(
+        &mut self,
+        ctl: &SteadyControl,
+        resume: Option<ResumePoint<Sample>>,
+        on_sample: impl FnMut(&Self, &Sample) -> ControlFlow<()>,
+        on_point: &mut OnResumePoint<'_, D, SinglePhase, Sample>,
+    ) -> Result<Sampled<Sample>, Instability> {
+        let mut protocol = DarcyVelocity {
+            axis: ctl.axis,
+            tolerance: ctl.tolerance,
+        };
+        run_windowed_from(
+            self,
+            &mut protocol,
+            ctl.window,
+            ctl.max_steps,
+            resume,
+            on_sample,
+            on_point,
+        )
     }
 }

@@ -15,7 +15,9 @@ use crate::physics::Fluid;
 use crate::scene::Scene;
 use crate::solvers::integrator::{Instability, TwoPhaseSolver};
 use crate::solvers::model::TwoPhase;
-use crate::solvers::sampler::{run_windowed, window_mean, Protocol, Window};
+use crate::solvers::sampler::{
+    run_windowed_from, window_mean, OnResumePoint, Protocol, ResumePoint, Row, Sampled, Window,
+};
 use std::ops::ControlFlow;
 
 /// One row of a two-phase history.
@@ -30,6 +32,43 @@ pub struct TwoPhaseSample {
     /// Relative permeabilities of phase 0 and 1.
     pub kr: [Real; 2],
     pub max_density_error: Real,
+}
+
+impl Row for TwoPhaseSample {
+    const COLUMNS: &'static [&'static str] = &[
+        "step",
+        "time",
+        "saturation_0",
+        "flux_0",
+        "flux_1",
+        "kr_0",
+        "kr_1",
+        "max_density_error",
+    ];
+
+    fn to_row(&self) -> Vec<Real> {
+        vec![
+            self.step as Real,
+            self.time,
+            self.saturation_0,
+            self.flux[0],
+            self.flux[1],
+            self.kr[0],
+            self.kr[1],
+            self.max_density_error,
+        ]
+    }
+
+    fn from_row(row: &[Real]) -> Self {
+        Self {
+            step: row[0] as usize,
+            time: row[1],
+            saturation_0: row[2],
+            flux: [row[3], row[4]],
+            kr: [row[5], row[6]],
+            max_density_error: row[7],
+        }
+    }
 }
 
 /// What both two-phase protocols measure against and when they stop.
@@ -140,6 +179,15 @@ impl<const D: usize> Protocol<D, TwoPhase<D>> for Displacement<'_> {
                 < self.ctl.tolerance
     }
 
+    /// The breakthrough time, if the invading phase has broken through.
+    fn save(&self) -> Vec<Real> {
+        self.breakthrough.into_iter().collect()
+    }
+
+    fn restore(&mut self, state: &[Real]) {
+        self.breakthrough = state.first().copied();
+    }
+
     /// Inlet reservoir: every fluid particle in the inlet buffer (those the periodic wrap
     /// brings back from the outlet included) becomes invading fluid, so the resident fluid
     /// that leaves through the outlet is produced, not recycled.
@@ -163,12 +211,34 @@ pub fn run_displacement<const D: usize>(
     ctl: &TwoPhaseControl,
     on_sample: impl FnMut(&TwoPhaseSolver<D>, &TwoPhaseSample) -> ControlFlow<()>,
 ) -> Result<DisplacementOutcome, Instability> {
+    run_displacement_from(s, ctl, None, on_sample, &mut |_, _| {
+        ControlFlow::Continue(())
+    })
+}
+
+/// [`run_displacement`] from `resume` (the solver restored to its state), with every point
+/// it could be resumed from shown to `on_point`.
+pub fn run_displacement_from<const D: usize>(
+    s: &mut TwoPhaseSolver<D>,
+    ctl: &TwoPhaseControl,
+    resume: Option<ResumePoint<TwoPhaseSample>>,
+    on_sample: impl FnMut(&TwoPhaseSolver<D>, &TwoPhaseSample) -> ControlFlow<()>,
+    on_point: &mut OnResumePoint<'_, D, TwoPhase<D>, TwoPhaseSample>,
+) -> Result<DisplacementOutcome, Instability> {
     let mut protocol = Displacement {
         ctl,
         outlet: ctl.section.hi - s.spacing * 2.0,
         breakthrough: None,
     };
-    let run = run_windowed(s, &mut protocol, ctl.window, ctl.max_steps, on_sample)?;
+    let run: Sampled<TwoPhaseSample> = run_windowed_from(
+        s,
+        &mut protocol,
+        ctl.window,
+        ctl.max_steps,
+        resume,
+        on_sample,
+        on_point,
+    )?;
     Ok(DisplacementOutcome {
         converged: run.converged,
         interrupted: run.interrupted,
@@ -232,8 +302,30 @@ pub fn run_steady_state<const D: usize>(
     ctl: &TwoPhaseControl,
     on_sample: impl FnMut(&TwoPhaseSolver<D>, &TwoPhaseSample) -> ControlFlow<()>,
 ) -> Result<SteadyStateOutcome, Instability> {
+    run_steady_state_from(s, ctl, None, on_sample, &mut |_, _| {
+        ControlFlow::Continue(())
+    })
+}
+
+/// [`run_steady_state`] from `resume` (the solver restored to its state), with every point
+/// it could be resumed from shown to `on_point`.
+pub fn run_steady_state_from<const D: usize>(
+    s: &mut TwoPhaseSolver<D>,
+    ctl: &TwoPhaseControl,
+    resume: Option<ResumePoint<TwoPhaseSample>>,
+    on_sample: impl FnMut(&TwoPhaseSolver<D>, &TwoPhaseSample) -> ControlFlow<()>,
+    on_point: &mut OnResumePoint<'_, D, TwoPhase<D>, TwoPhaseSample>,
+) -> Result<SteadyStateOutcome, Instability> {
     let mut protocol = SteadyState { ctl };
-    let run = run_windowed(s, &mut protocol, ctl.window, ctl.max_steps, on_sample)?;
+    let run = run_windowed_from(
+        s,
+        &mut protocol,
+        ctl.window,
+        ctl.max_steps,
+        resume,
+        on_sample,
+        on_point,
+    )?;
     let flux = SteadyState::window_flux(&run.samples, ctl.window.samples);
     let g = s.params.body_acceleration[ctl.section.axis];
     Ok(SteadyStateOutcome {
