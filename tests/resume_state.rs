@@ -104,7 +104,7 @@ fn single_phase_runs_resume_bit_for_bit() {
         let mut a = FlowSolver::new(&scene, params.clone()).unwrap();
         stir(&mut a, 7);
         let mut b = FlowSolver::new(&scene, params).unwrap();
-        assert_resumes_exactly(&mut a, &mut b, 250, 250);
+        assert_resumes_exactly(&mut a, &mut b, 251, 250);
     }
 }
 
@@ -137,7 +137,9 @@ fn two_phase_runs_resume_bit_for_bit() {
     stir(&mut a, 11);
     // `b` starts from other phases: the restore must bring the saved ones.
     let mut b = FlowSolver::with_phases(&scene, params, vec![1; phases.len()]).unwrap();
-    assert_resumes_exactly(&mut a, &mut b, 250, 250);
+    // An odd number of steps before the save: the far pairs are summed at every second
+    // force evaluation, so the count must come back with the state.
+    assert_resumes_exactly(&mut a, &mut b, 251, 250);
     assert!(
         a.wall_field_fits() > 1.0,
         "the wall field was never refitted"

@@ -277,6 +277,16 @@ impl<const D: usize> FarPairs<D> {
         }
     }
 
+    /// Force evaluations counted so far: which of the next ones sum the far pairs.
+    pub fn evaluations(&self) -> usize {
+        self.evaluations
+    }
+
+    /// Take up the count of a run saved with [`FarPairs::evaluations`].
+    pub fn set_evaluations(&mut self, evaluations: usize) {
+        self.evaluations = evaluations;
+    }
+
     /// Count a force evaluation: whether the far pairs are summed at it.
     fn due(&mut self) -> bool {
         let k = self.evaluations;

@@ -153,6 +153,10 @@ pub fn write<const D: usize, S: Row>(
             AttrValue::U64(state.neighbor_builds as u64),
         ),
         ("wall_field_fits", AttrValue::U64(state.model.fits as u64)),
+        (
+            "far_pair_evaluations",
+            AttrValue::U64(state.model.far_evaluations as u64),
+        ),
         ("sample_columns", AttrValue::Str(S::COLUMNS.join(","))),
     ];
     attrs.extend(extra.iter().cloned());
@@ -308,6 +312,7 @@ pub fn load<const D: usize, S: Row>(
             phases: file.u8s("phase")?.to_vec(),
             fit_origins: vectors("fit_origins")?,
             fits: file.u64("wall_field_fits")? as usize,
+            far_evaluations: file.u64("far_pair_evaluations")? as usize,
         },
     };
     let samples = file

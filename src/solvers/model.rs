@@ -83,6 +83,8 @@ pub struct ModelState<const D: usize> {
     pub fit_origins: Vec<Vector<D>>,
     /// Particle fits so far (diagnostics).
     pub fits: usize,
+    /// Force evaluations so far: the far pairs are summed at every second one.
+    pub far_evaluations: usize,
 }
 
 /// One fluid.
@@ -306,6 +308,7 @@ impl<const D: usize> Model<D> for TwoPhase<D> {
             phases: self.phases.clone(),
             fit_origins: self.adhesion.fit_origins(),
             fits: self.adhesion.particle_fits,
+            far_evaluations: self.far_pairs.evaluations(),
         }
     }
 
@@ -324,6 +327,7 @@ impl<const D: usize> Model<D> for TwoPhase<D> {
         self.phases.clone_from(&state.phases);
         self.adhesion.refit_at(&state.fit_origins);
         self.adhesion.particle_fits = state.fits;
+        self.far_pairs.set_evaluations(state.far_evaluations);
         Ok(())
     }
 }
