@@ -222,6 +222,11 @@ fn assert_refused(o: &std::process::Output, words: &[&str]) {
     }
 }
 
+/// The words of a command line (the test paths hold no spaces).
+fn words(line: &str) -> Vec<String> {
+    line.split_whitespace().map(str::to_string).collect()
+}
+
 fn refs(v: &[String]) -> Vec<&str> {
     v.iter().map(String::as_str).collect()
 }
@@ -352,4 +357,146 @@ fn sigint_checkpoints_a_lagrangian_run_and_resume_repeats_it_bit_for_bit() {
         std::fs::read(other.join("checkpoint.h5")).unwrap(),
         std::fs::read(&kept).unwrap()
     );
+}
+
+fn read(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn relperm_json(dir: &Path) -> Value {
+    serde_json::from_slice(&read(&dir.join("relperm.json"))).unwrap()
+}
+
+/// Run `args` (relperm, output `cut`) with a checkpoint at every sample, SIGINT it once
+/// `ready` accepts the checkpoint, and check the stop: exit 130, relperm.json marked
+/// interrupted, the checkpoint kept.
+fn interrupt_relperm(args: &[String], cut: &Path, ready: impl Fn(&Path) -> bool) {
+    let mut all = args.to_vec();
+    all.extend(["--checkpoint-every".to_string(), "0".to_string()]);
+    let mut child = spawn(&refs(&all));
+    let checkpoint = cut.join("checkpoint.h5");
+    let start = Instant::now();
+    loop {
+        wait_for(&checkpoint, &mut child);
+        if ready(&checkpoint) {
+            break;
+        }
+        assert!(child.try_wait().unwrap().is_none(), "porekit ended first");
+        assert!(start.elapsed() < Duration::from_secs(60), "never ready");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    signal(&child, "INT");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    assert_eq!(relperm_json(cut)["interrupted"], true);
+    assert!(checkpoint.is_file());
+}
+
+/// The files of a finished relperm run in `a` and `b` agree to the bit: the CSV history,
+/// every velocity and phase of the state, and the keys of relperm.json that are not timings.
+fn assert_same_relperm(a: &Path, b: &Path, keys: &[&str]) {
+    assert_eq!(read(&a.join("relperm.csv")), read(&b.join("relperm.csv")));
+    assert!(velocity_bits(&a.join("state.h5")) == velocity_bits(&b.join("state.h5")));
+    let phase = |d: &Path| {
+        porekit::io::scene_file::read_extra_fields(&d.join("state.h5"))
+            .unwrap()
+            .into_iter()
+            .find(|(n, _)| n == "phase")
+            .unwrap()
+            .1
+    };
+    assert_eq!(phase(a), phase(b));
+    // Step timings are wall-clock measurements: left out of the comparison.
+    let without_timings = |mut j: Value| {
+        for p in j["points"].as_array_mut().into_iter().flatten() {
+            p.as_object_mut().unwrap().remove("step_wall_s");
+        }
+        j
+    };
+    let (ja, jb) = (
+        without_timings(relperm_json(a)),
+        without_timings(relperm_json(b)),
+    );
+    assert!(ja["resumed_from_step"].as_u64().unwrap() > 0, "{ja}");
+    for key in keys {
+        assert_eq!(ja[key], jb[key], "{key}");
+    }
+    assert!(
+        !a.join("checkpoint.h5").exists(),
+        "a finished run removes its checkpoint"
+    );
+}
+
+/// A drainage with --vtk stopped by SIGINT after its first checkpoint and resumed ends on
+/// the uninterrupted run's results to the bit, its frame series included.
+#[test]
+fn sigint_checkpoints_a_drainage_and_resume_repeats_it_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = common::channel_scene(dir.path(), 6);
+    let args = |out: &Path| {
+        words(&format!(
+            "relperm {scene} -o {} --process drainage --permeability 1e-10 --max-steps 1500 \
+             --tolerance 1e-9 --vtk --frame-every 3",
+            s(out)
+        ))
+    };
+    let whole = dir.path().join("whole");
+    let mut quiet = vec!["-q".to_string()];
+    quiet.extend(args(&whole));
+    assert_ok(&common::porekit(&refs(&quiet)));
+    let cut = dir.path().join("cut");
+    interrupt_relperm(&args(&cut), &cut, |_| true);
+    let mut resumed = vec!["-q".to_string()];
+    resumed.extend(args(&cut));
+    resumed.push("--resume".into());
+    assert_ok(&common::porekit(&refs(&resumed)));
+    let keys = [
+        "steps",
+        "recovery_factor",
+        "residual_saturation",
+        "breakthrough_time_s",
+        "final_saturation_wetting",
+        "capillary_number",
+        "neighbor_builds",
+        "wall_field_fits",
+    ];
+    assert_same_relperm(&cut, &whole, &keys);
+    assert_eq!(
+        read(&cut.join("series.pvd")),
+        read(&whole.join("series.pvd"))
+    );
+}
+
+/// A steady-state run of two saturations stopped inside the second and resumed ends on the
+/// uninterrupted run's points to the bit. A weak interface and drive keep the sound speed
+/// low, so each point takes several samples within its step cap.
+#[test]
+fn sigint_checkpoints_a_steady_state_run_and_resume_repeats_it_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = scene(dir.path());
+    let args = |out: &Path| {
+        words(&format!(
+            "relperm {} -o {} --process steady-state --permeability 1e-9 --saturations 0.3,0.6 \
+             --max-steps 800 --tolerance 1e-9 --interfacial-tension 1e-4 --acceleration 1",
+            s(&scene),
+            s(out)
+        ))
+    };
+    let whole = dir.path().join("whole");
+    let mut quiet = vec!["-q".to_string()];
+    quiet.extend(args(&whole));
+    assert_ok(&common::porekit(&refs(&quiet)));
+    let cut = dir.path().join("cut");
+    // Stop once the first point is finished: the checkpoint is then inside the second.
+    interrupt_relperm(&args(&cut), &cut, |path| {
+        porekit::io::checkpoint::read_run_checkpoint(path)
+            .is_ok_and(|c| c.u64("point_index").is_ok_and(|i| i == 1))
+    });
+    let mut resumed = vec!["-q".to_string()];
+    resumed.extend(args(&cut));
+    resumed.push("--resume".into());
+    assert_ok(&common::porekit(&refs(&resumed)));
+    assert_same_relperm(&cut, &whole, &["points", "capillary_number", "kr_crossing"]);
 }

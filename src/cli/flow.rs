@@ -1,7 +1,7 @@
 //! `porekit flow` arguments. Every flag has a config-file key of the same name.
 
 use super::choices::{DensityMethodArg, DriveAxis, SolverArg};
-use super::{flags_over_config, positive, Origin, Renamed};
+use super::{checkpoint_every, flags_over_config, positive, Origin, Renamed};
 use crate::pipeline::flow::{FlowSettings, SteadySpec};
 use crate::solvers::params::{DensityMethod, Sweeps};
 use crate::solvers::plan::RunSpec;
@@ -167,10 +167,7 @@ impl FlowArgs {
             }
             spec.shifting = b;
         }
-        let checkpoint_every = a.checkpoint_every.unwrap_or(300.0);
-        if !(checkpoint_every.is_finite() && checkpoint_every >= 0.0) {
-            bail!("--checkpoint-every must be a number of seconds >= 0, got {checkpoint_every}");
-        }
+        let checkpoint_every = checkpoint_every(a.checkpoint_every)?;
         Ok(FlowSettings {
             scene: self.scene.clone(),
             output,

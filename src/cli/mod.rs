@@ -210,6 +210,15 @@ fn positive(flag: &str, value: Option<f64>) -> anyhow::Result<Option<f64>> {
     }
 }
 
+/// `--checkpoint-every`: seconds >= 0, 300 when absent.
+fn checkpoint_every(value: Option<f64>) -> anyhow::Result<f64> {
+    let v = value.unwrap_or(300.0);
+    if !(v.is_finite() && v >= 0.0) {
+        anyhow::bail!("--checkpoint-every must be a number of seconds >= 0, got {v}");
+    }
+    Ok(v)
+}
+
 /// Parse the command line: help and version requests are printed and give `Ok(None)`; a usage
 /// error is printed and gives `Err` (exit code 1, bad input, as every other input error).
 pub fn parse() -> Result<Option<Cli>, clap::Error> {

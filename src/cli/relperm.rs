@@ -1,7 +1,7 @@
 //! `porekit relperm` arguments. Every flag has a config-file key of the same name.
 
 use super::choices::ProcessArg;
-use super::{flags_over_config, positive, rename, Origin, Renamed};
+use super::{checkpoint_every, flags_over_config, positive, rename, Origin, Renamed};
 use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use crate::physics::Fluid;
 use crate::pipeline::relperm::{Process, RelpermSettings};
@@ -90,6 +90,15 @@ pub struct RelpermArgs {
     #[arg(long)]
     #[serde(default)]
     pub kr_log: bool,
+    /// Continue from the checkpoint in the output directory (`checkpoint.h5`, written every
+    /// --checkpoint-every seconds and on SIGINT/SIGTERM); the result is the uninterrupted
+    /// run's, bit for bit. A checkpoint of another process, scene or setting is refused.
+    #[arg(long)]
+    #[serde(default)]
+    pub resume: bool,
+    /// Wall seconds between checkpoints (0: at every sample) [default: 300]
+    #[arg(long, value_name = "SECONDS")]
+    pub checkpoint_every: Option<f64>,
 }
 
 impl Renamed for RelpermArgs {
@@ -215,6 +224,8 @@ impl RelpermArgs {
             vtk: a.vtk,
             frame_every,
             kr_log: a.kr_log,
+            resume: a.resume,
+            checkpoint_every: checkpoint_every(a.checkpoint_every)?,
         })
     }
 }

@@ -166,12 +166,27 @@ impl VtuSeries {
         }
     }
 
+    /// A series that goes on from the frames `entries` (time, path relative to `dir`) a
+    /// run before it wrote, for a resumed run: its frames are numbered after them.
+    pub fn continuing(dir: &Path, entries: Vec<(f64, String)>) -> Self {
+        Self {
+            dir: dir.to_path_buf(),
+            entries,
+            error: None,
+        }
+    }
+
+    /// The path (relative to the series' directory) of frame `index`.
+    pub fn frame_name(index: usize) -> String {
+        format!("series/frame_{index:05}.vtu")
+    }
+
     /// Write the frame at `time` (s) as `series/frame_NNNNN.vtu` ([`write_vtu`]).
     pub fn add(&mut self, time: f64, dim: usize, positions: &[f64], fields: &[(&str, FieldRef)]) {
         if self.error.is_some() {
             return;
         }
-        let name = format!("series/frame_{:05}.vtu", self.entries.len());
+        let name = Self::frame_name(self.entries.len());
         let series = self.dir.join("series");
         let result = std::fs::create_dir_all(&series)
             .map_err(|e| IoError::write(&series, e))

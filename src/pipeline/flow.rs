@@ -485,7 +485,13 @@ fn run_axis<const D: usize>(
         if !schedule.due_or_stopping() {
             return ControlFlow::Continue(());
         }
-        match resume::write(&checkpoint_path, &identity, &sv.save(), point, &[]) {
+        match resume::write(
+            &checkpoint_path,
+            &identity,
+            &sv.save(),
+            point,
+            &Default::default(),
+        ) {
             Ok(()) => {
                 schedule.written();
                 ControlFlow::Continue(())

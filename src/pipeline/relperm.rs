@@ -6,6 +6,7 @@ use crate::analysis::relperm::{
     recovery_factor, steady_state_kr_warnings, wetting_saturation, KrCrossing,
 };
 use crate::analysis::{darcy_permeability, millidarcy, Section};
+use crate::io::checkpoint::{Array, LoadedCheckpoint};
 use crate::io::plot::write_figure;
 use crate::io::scene_file::{read_scene, read_scene_dim};
 use crate::io::table::{write_relperm_csv, RelpermRow};
@@ -16,19 +17,21 @@ use crate::physics::Fluid;
 use crate::pipeline::describe::describe;
 use crate::pipeline::figures::{kr_figure, recovery_figure, EndPoint, KrCurves, RunStatus};
 use crate::pipeline::interrupt::{self, Interrupted};
+use crate::pipeline::resume::{self, Resumed, RunIdentity, Schedule};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
 use crate::scene::Scene;
 use crate::seeding::drop_solid_beyond;
 use crate::solvers::integrator::{FlowSolver, StepTimings, TwoPhaseSolver};
-use crate::solvers::params::Interface;
+use crate::solvers::params::{Interface, TwoPhaseParams};
 use crate::solvers::plan::{
     displacement_window, plan_run, plan_two_phase, steady_state_window, RunSpec, TwoPhaseSpec,
 };
 use crate::solvers::relperm::{
-    displacement_phases, run_displacement, run_steady_state, wetting_first_phases, TwoPhaseControl,
-    TwoPhaseSample,
+    displacement_phases, run_displacement_from, run_steady_state_from, wetting_first_phases,
+    TwoPhaseControl, TwoPhaseSample,
 };
+use crate::solvers::sampler::{PointRef, Row};
 use crate::units::Units;
 use crate::{info, warn};
 use anyhow::{bail, Context};
@@ -82,6 +85,10 @@ pub struct RelpermSettings {
     pub frame_every: usize,
     /// kr on a log axis in kr.svg/kr.png.
     pub kr_log: bool,
+    /// Continue from the output directory's checkpoint.
+    pub resume: bool,
+    /// Wall seconds between checkpoints (0: at every sample).
+    pub checkpoint_every: Real,
 }
 
 pub fn run(s: &RelpermSettings) -> anyhow::Result<()> {
@@ -128,9 +135,38 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
         .with_context(|| format!("cannot create output directory {}", s.output.display()))?;
     let start = Instant::now();
     let section = Section::of(&scene);
-    let k = match s.permeability {
-        Some(k) => k,
-        None => single_phase_permeability(&scene, &section, &s.wetting)?,
+    let mut checkpoints = Checkpoints {
+        path: s.output.join("checkpoint.h5"),
+        identity: RunIdentity::new(
+            s.process.name(),
+            &s.scene,
+            (D, axis),
+            (scene.particles.len(), scene.particles.n_fluid),
+            Vec::new(),
+        ),
+        resumed: None,
+    };
+    if s.resume {
+        checkpoints.resumed = resume::open(&checkpoints.path, &checkpoints.identity)?;
+        if checkpoints.resumed.is_none() {
+            info!(
+                "--resume: no checkpoint {} (the run finished or never started): starting from the beginning",
+                checkpoints.path.display()
+            );
+        }
+    }
+    // A resumed run goes on with the permeability it was started with (a different
+    // --permeability is refused with the other parameters).
+    let k = match (s.permeability, &checkpoints.resumed) {
+        (Some(k), _) => k,
+        (None, Some(file)) => match resume::parameter(file, "permeability_m2")? {
+            AttrValue::F64(k) => *k,
+            other => bail!(
+                "{}: parameter permeability_m2 is {other:?}, expected a real number",
+                file.path.display()
+            ),
+        },
+        (None, None) => single_phase_permeability(&scene, &section, &s.wetting)?,
     };
     match scene.units {
         Units::Si => info!(
@@ -141,8 +177,8 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
         Units::Reduced => info!("section permeability k = {k:.4e} length^2 (single phase)"),
     }
     let mut result = match s.process {
-        Process::SteadyState => steady_state(s, &scene, &section, k, start)?,
-        _ => displacement(s, &scene, &section, k, start)?,
+        Process::SteadyState => steady_state(s, &scene, &section, k, start, &mut checkpoints)?,
+        _ => displacement(s, &scene, &section, k, start, &mut checkpoints)?,
     };
     result.warnings.extend(kernel_warning);
     let path = s.output.join("relperm.json");
@@ -155,13 +191,128 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
         Some(signal) => Err(Interrupted {
             signal,
             message: format!(
-                "the results so far, marked interrupted, are in {}",
-                s.output.display()
+                "the results so far, marked interrupted, are in {}{}",
+                s.output.display(),
+                if checkpoints.path.exists() {
+                    "; run again with --resume to continue from the checkpoint"
+                } else {
+                    ""
+                }
             ),
         }
         .into()),
-        None => Ok(()),
+        None => resume::remove(&checkpoints.path),
     }
+}
+
+/// Where a relperm run keeps its checkpoint, what it must match, and the checkpoint a
+/// `--resume` found (checked but for the parameters, which need the permeability first).
+struct Checkpoints {
+    path: PathBuf,
+    identity: RunIdentity,
+    resumed: Option<LoadedCheckpoint>,
+}
+
+impl Checkpoints {
+    /// The state and resume point of the checkpoint found, checked against `parameters`
+    /// (which become those of the checkpoints this run writes).
+    fn take_up<const D: usize>(
+        &mut self,
+        parameters: Vec<(&'static str, AttrValue)>,
+    ) -> anyhow::Result<Option<Resumed<D, TwoPhaseSample>>> {
+        self.identity.parameters = parameters;
+        match self.resumed.take() {
+            Some(file) => {
+                let r = resume::take_up::<D, TwoPhaseSample>(file, &self.identity)?;
+                info!(
+                    "--resume: continuing from {} at step {}",
+                    self.path.display(),
+                    r.state.steps
+                );
+                Ok(Some(r))
+            }
+            None => Ok(None),
+        }
+    }
+
+    /// The resume-point hook of a run: a checkpoint when one is due or a stop signal came,
+    /// with `extra`; a write error is kept in `error` and ends the run.
+    fn writer<'a, const D: usize>(
+        &'a self,
+        schedule: &'a mut Schedule,
+        extra: &'a resume::Extra<'a>,
+        error: &'a mut Option<anyhow::Error>,
+    ) -> impl FnMut(&TwoPhaseSolver<D>, PointRef<'_, TwoPhaseSample>) -> ControlFlow<()> + 'a {
+        move |sv, point| {
+            if !schedule.due_or_stopping() {
+                return ControlFlow::Continue(());
+            }
+            match resume::write(&self.path, &self.identity, &sv.save(), point, extra) {
+                Ok(()) => {
+                    schedule.written();
+                    ControlFlow::Continue(())
+                }
+                Err(e) => {
+                    *error = Some(e);
+                    ControlFlow::Break(())
+                }
+            }
+        }
+    }
+}
+
+/// What a relperm checkpoint must match: the shared flow parameters, the second phase and
+/// the interface, the permeability the drive was planned with, the sampling window and, for
+/// steady state, the saturations.
+fn two_phase_identity<const D: usize>(
+    s: &RelpermSettings,
+    params: &TwoPhaseParams<D>,
+    ctl: &TwoPhaseControl,
+) -> Vec<(&'static str, AttrValue)> {
+    let mut p = state::flow_parameters(&params.flow, ctl.section.axis);
+    p.extend(interface_parameters::<D>(&params.interface));
+    p.extend([
+        ("permeability_m2", AttrValue::F64(ctl.k)),
+        ("window_s", AttrValue::F64(ctl.window.length)),
+        ("window_samples", AttrValue::U64(ctl.window.samples as u64)),
+    ]);
+    if s.process == Process::SteadyState {
+        p.push(("saturations", AttrValue::Str(saturation_list(s))));
+    }
+    p
+}
+
+/// The interface parameters as state files and checkpoints record them.
+fn interface_parameters<const D: usize>(interface: &Interface) -> Vec<(&'static str, AttrValue)> {
+    // Destructured without `..` so that a new interface parameter fails to compile here.
+    let Interface {
+        density,
+        viscosity,
+        sigma,
+        contact_angle_deg,
+        pair_cutoff,
+    } = *interface;
+    let phase1_density = if D == 3 {
+        "phase1_density_kg_per_m3"
+    } else {
+        "phase1_density_kg_per_m2"
+    };
+    vec![
+        (phase1_density, AttrValue::F64(density)),
+        ("phase1_viscosity_pa_s", AttrValue::F64(viscosity)),
+        ("interfacial_tension_n_per_m", AttrValue::F64(sigma)),
+        (
+            "contact_angle_phase0_deg",
+            AttrValue::F64(contact_angle_deg),
+        ),
+        ("pair_cutoff_spacings", AttrValue::F64(pair_cutoff)),
+    ]
+}
+
+/// `--saturations` as state files and checkpoints record it.
+fn saturation_list(s: &RelpermSettings) -> String {
+    let list: Vec<String> = s.saturations.iter().map(|x| x.to_string()).collect();
+    list.join(",")
 }
 
 /// Go on unless a stop signal has come.
@@ -187,6 +338,9 @@ struct RelpermResult {
     converged: bool,
     /// A stop signal ended the run early (the results are those reached by then).
     interrupted: bool,
+    /// The step a `--resume` took the run up at (of the saturation point under way, for
+    /// steady state); none for a run from the start.
+    resumed_from_step: Option<usize>,
     /// Single-phase permeability of the section.
     permeability_m2: Real,
     #[serde(rename = "permeability_mD")]
@@ -264,6 +418,7 @@ struct Outcome {
     kr_crossing: Option<KrCrossing>,
     converged: bool,
     interrupted: bool,
+    resumed_from_step: Option<usize>,
     warnings: Vec<String>,
 }
 
@@ -288,6 +443,7 @@ impl RelpermResult {
             kr_crossing: outcome.kr_crossing,
             converged: outcome.converged,
             interrupted: outcome.interrupted,
+            resumed_from_step: outcome.resumed_from_step,
             permeability_m2: k,
             permeability_md: millidarcy(k),
             warnings: outcome.warnings,
@@ -398,6 +554,7 @@ fn displacement<const D: usize>(
     section: &Section,
     k: Real,
     start: Instant,
+    checkpoints: &mut Checkpoints,
 ) -> anyhow::Result<RelpermResult> {
     let (wet, fluids) = roles(s);
     let spec = spec_of(s, fluids);
@@ -418,15 +575,6 @@ fn displacement<const D: usize>(
         window.length,
         u.label("s")
     );
-    let mut solver = FlowSolver::with_phases(scene, params, displacement_phases(scene))
-        .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
-    if let Some(flag) = interrupt::flag() {
-        solver.cancel_on(flag);
-    }
-    let mut frames = s.vtk.then(|| VtuSeries::new(&s.output));
-    let mut last_good = Snapshot::of(&solver);
-    let mut last_print = Instant::now();
-    let mut history: Vec<TwoPhaseSample> = Vec::new();
     let ctl = TwoPhaseControl {
         section: *section,
         fluids,
@@ -435,26 +583,81 @@ fn displacement<const D: usize>(
         tolerance: s.tolerance,
         max_steps: s.max_steps,
     };
-    let outcome = run_displacement(&mut solver, &ctl, |sv, smp| {
-        last_good = Snapshot::of(sv);
-        if history.len().is_multiple_of(s.frame_every) {
-            add_frame(&mut frames, sv);
+    let resumed = checkpoints.take_up::<D>(two_phase_identity(s, &params, &ctl))?;
+    let mut solver = FlowSolver::with_phases(scene, params, displacement_phases(scene))
+        .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
+    let resumed_from_step = resumed.as_ref().map(|r| r.state.steps);
+    let resume_point = match resumed {
+        Some(r) => {
+            solver
+                .restore(r.state)
+                .with_context(|| checkpoints.path.display().to_string())?;
+            Some(r.point)
         }
-        history.push(smp.clone());
-        if last_print.elapsed().as_secs_f64() > 5.0 {
-            last_print = Instant::now();
-            info!(
-                "  step {:>8}  t = {:.4e} {}  S_invading = {:.4}  kr = {:.3} / {:.3}",
-                smp.step,
-                smp.time,
-                u.label("s"),
-                smp.saturation_0,
-                smp.kr[0],
-                smp.kr[1]
+        None => None,
+    };
+    if let Some(flag) = interrupt::flag() {
+        solver.cancel_on(flag);
+    }
+    let mut history: Vec<TwoPhaseSample> = resume_point
+        .as_ref()
+        .map_or_else(Vec::new, |p| p.samples.clone());
+    // The frames of the samples before the resume point, which the run before wrote.
+    let mut frames = s.vtk.then(|| {
+        let entries: Vec<(Real, String)> = history
+            .iter()
+            .step_by(s.frame_every)
+            .enumerate()
+            .map(|(i, x)| (x.time, VtuSeries::frame_name(i)))
+            .collect();
+        if let Some((_, missing)) = entries
+            .iter()
+            .find(|(_, name)| !s.output.join(name).is_file())
+        {
+            warn!(
+                "--resume: the frame {} of the run before is missing from {}; series.pvd lists it all the same",
+                missing,
+                s.output.display()
             );
         }
-        keep_going()
+        VtuSeries::continuing(&s.output, entries)
     });
+    let mut last_good = Snapshot::of(&solver);
+    let mut last_print = Instant::now();
+    let mut schedule = Schedule::new(s.checkpoint_every);
+    let extra = resume::Extra::default();
+    let mut checkpoint_error = None;
+    let mut on_point = checkpoints.writer::<D>(&mut schedule, &extra, &mut checkpoint_error);
+    let outcome = run_displacement_from(
+        &mut solver,
+        &ctl,
+        resume_point,
+        |sv, smp| {
+            last_good = Snapshot::of(sv);
+            if history.len().is_multiple_of(s.frame_every) {
+                add_frame(&mut frames, sv);
+            }
+            history.push(smp.clone());
+            if last_print.elapsed().as_secs_f64() > 5.0 {
+                last_print = Instant::now();
+                info!(
+                    "  step {:>8}  t = {:.4e} {}  S_invading = {:.4}  kr = {:.3} / {:.3}",
+                    smp.step,
+                    smp.time,
+                    u.label("s"),
+                    smp.saturation_0,
+                    smp.kr[0],
+                    smp.kr[1]
+                );
+            }
+            keep_going()
+        },
+        &mut on_point,
+    );
+    drop(on_point);
+    if let Some(e) = checkpoint_error {
+        return Err(e);
+    }
     let outcome = match outcome {
         Ok(o) => o,
         Err(e) => {
@@ -556,6 +759,7 @@ fn displacement<const D: usize>(
         kr_crossing,
         converged,
         interrupted: outcome.interrupted,
+        resumed_from_step,
         warnings,
     };
     let pore_volume = section.pore_volume(
@@ -578,12 +782,36 @@ fn displacement<const D: usize>(
     Ok(RelpermResult::new(s, k, outcome, by_process, start))
 }
 
+/// Columns of a steady-state checkpoint's `finished_points`: the point's summary sample,
+/// whether it converged, and its step timings.
+const FINISHED_COLUMNS: usize = TwoPhaseSample::COLUMNS.len() + 1 + 5;
+
+/// The finished points of a steady-state run as `finished_points` rows.
+fn finished_rows(samples: &[TwoPhaseSample], points: &[SteadyStatePoint]) -> Array {
+    let values = samples
+        .iter()
+        .zip(points)
+        .flat_map(|(x, p)| {
+            let t = p.step_wall_s;
+            let mut row = x.to_row();
+            row.push(Real::from(u8::from(p.converged)));
+            row.extend([t.neighbors, t.density, t.walls, t.forces, t.integration]);
+            row
+        })
+        .collect();
+    Array::F64 {
+        values,
+        columns: FINISHED_COLUMNS,
+    }
+}
+
 fn steady_state<const D: usize>(
     s: &RelpermSettings,
     scene: &Scene<D>,
     section: &Section,
     k: Real,
     start: Instant,
+    checkpoints: &mut Checkpoints,
 ) -> anyhow::Result<RelpermResult> {
     let (_, fluids) = roles(s);
     let spec = spec_of(s, fluids);
@@ -609,7 +837,60 @@ fn steady_state<const D: usize>(
         tolerance: s.tolerance,
         max_steps: s.max_steps,
     };
-    for &sw in &s.saturations {
+    let resumed = checkpoints.take_up::<D>(two_phase_identity(s, &params, &ctl))?;
+    // A resumed run takes up the points it had finished and goes on inside the next.
+    let (first, mut resume_at) = match resumed {
+        Some(r) => {
+            let index = r.file.u64("point_index")? as usize;
+            let rows = r.file.f64s("finished_points", FINISHED_COLUMNS)?;
+            if index >= s.saturations.len() || rows.len() != index * FINISHED_COLUMNS {
+                bail!(
+                    "{}: point {index} with {} finished points does not fit --saturations {}",
+                    checkpoints.path.display(),
+                    rows.len() / FINISHED_COLUMNS,
+                    saturation_list(s)
+                );
+            }
+            for (row, &sw) in rows.chunks_exact(FINISHED_COLUMNS).zip(&s.saturations) {
+                let (row, more) = row.split_at(TwoPhaseSample::COLUMNS.len());
+                let x = TwoPhaseSample::from_row(row);
+                let converged = more[0] != 0.0;
+                all_converged &= converged;
+                warnings.extend(steady_state_kr_warnings(x.kr, sw, &fluids));
+                points.push(SteadyStatePoint {
+                    saturation_wetting: x.saturation_0,
+                    kr_wetting: x.kr[0],
+                    kr_nonwetting: x.kr[1],
+                    flux_wetting_m_per_s: x.flux[0],
+                    flux_nonwetting_m_per_s: x.flux[1],
+                    converged,
+                    steps: x.step,
+                    step_wall_s: StepTimings {
+                        neighbors: more[1],
+                        density: more[2],
+                        walls: more[3],
+                        forces: more[4],
+                        integration: more[5],
+                    },
+                    capillary_number: fluids[1].viscosity
+                        * ((x.flux[0] + x.flux[1]) / porosity).abs()
+                        / s.sigma,
+                });
+                samples.push(x);
+            }
+            if let Some(frames) = &mut frames {
+                let entries = (0..index)
+                    .map(|i| (s.saturations[i], VtuSeries::frame_name(i)))
+                    .collect();
+                *frames = VtuSeries::continuing(&s.output, entries);
+            }
+            (index, Some((r.state, r.point)))
+        }
+        None => (0, None),
+    };
+    let resumed_from_step = resume_at.as_ref().map(|(state, _)| state.steps);
+    let mut schedule = Schedule::new(s.checkpoint_every);
+    for (index, &sw) in s.saturations.iter().enumerate().skip(first) {
         info!(
             "steady state at S_w = {sw}: g = {g:.3e} {}, window {:.3e} {}",
             scene.units.label("m/s^2"),
@@ -619,14 +900,40 @@ fn steady_state<const D: usize>(
         let phases = wetting_first_phases(scene, sw);
         let mut solver = FlowSolver::with_phases(scene, params.clone(), phases)
             .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
+        let resume_point = match resume_at.take() {
+            Some((state, point)) => {
+                solver
+                    .restore(state)
+                    .with_context(|| checkpoints.path.display().to_string())?;
+                Some(point)
+            }
+            None => None,
+        };
         if let Some(flag) = interrupt::flag() {
             solver.cancel_on(flag);
         }
         let mut last_good = Snapshot::of(&solver);
-        let out = match run_steady_state(&mut solver, &ctl, |sv, _| {
-            last_good = Snapshot::of(sv);
-            keep_going()
-        }) {
+        let extra = resume::Extra {
+            attrs: vec![("point_index", AttrValue::U64(index as u64))],
+            arrays: vec![("finished_points", finished_rows(&samples, &points))],
+        };
+        let mut checkpoint_error = None;
+        let mut on_point = checkpoints.writer::<D>(&mut schedule, &extra, &mut checkpoint_error);
+        let run = run_steady_state_from(
+            &mut solver,
+            &ctl,
+            resume_point,
+            |sv, _| {
+                last_good = Snapshot::of(sv);
+                keep_going()
+            },
+            &mut on_point,
+        );
+        drop(on_point);
+        if let Some(e) = checkpoint_error {
+            return Err(e);
+        }
+        let out = match run {
             Ok(out) => out,
             Err(e) => {
                 write_state(&state_path, scene, &last_good, s, &solver, &ctl)?;
@@ -710,6 +1017,7 @@ fn steady_state<const D: usize>(
         kr_crossing,
         converged: all_converged && !interrupted,
         interrupted,
+        resumed_from_step,
         warnings,
     };
     plots(s, &samples, 0, None, &outcome)?;
@@ -833,37 +1141,16 @@ fn write_state<const D: usize>(
     ctl: &TwoPhaseControl,
 ) -> anyhow::Result<()> {
     let mut parameters = state::flow_parameters(&sv.params, ctl.section.axis);
-    // Destructured without `..` so that a new interface parameter fails to compile here.
-    let Interface {
-        density,
-        viscosity,
-        sigma,
-        contact_angle_deg,
-        pair_cutoff,
-    } = sv.model.interface;
-    let phase1_density = if D == 3 {
-        "phase1_density_kg_per_m3"
-    } else {
-        "phase1_density_kg_per_m2"
-    };
+    parameters.push(("process", AttrValue::Str(s.process.name().into())));
+    parameters.extend(interface_parameters::<D>(&sv.model.interface));
     parameters.extend([
-        ("process", AttrValue::Str(s.process.name().into())),
-        (phase1_density, AttrValue::F64(density)),
-        ("phase1_viscosity_pa_s", AttrValue::F64(viscosity)),
-        ("interfacial_tension_n_per_m", AttrValue::F64(sigma)),
-        (
-            "contact_angle_phase0_deg",
-            AttrValue::F64(contact_angle_deg),
-        ),
-        ("pair_cutoff_spacings", AttrValue::F64(pair_cutoff)),
         ("permeability_m2", AttrValue::F64(ctl.k)),
         ("tolerance", AttrValue::F64(ctl.tolerance)),
         ("window_s", AttrValue::F64(ctl.window.length)),
         ("max_steps", AttrValue::U64(ctl.max_steps as u64)),
     ]);
     if s.process == Process::SteadyState {
-        let list: Vec<String> = s.saturations.iter().map(|x| x.to_string()).collect();
-        parameters.push(("saturations", AttrValue::Str(list.join(","))));
+        parameters.push(("saturations", AttrValue::Str(saturation_list(s))));
     }
     let record = state::RunRecord {
         run: s.process.name(),

@@ -129,14 +129,21 @@ fn scalars(v: &[Real]) -> Array {
     }
 }
 
-/// Write the checkpoint of `state` at `point` to `path`; `extra` are the run's own root
-/// attributes (relperm's permeability, say).
+/// What a run adds to its checkpoints beyond the solver and the sampler: root attributes
+/// and `/state` arrays of its own (a steady-state relperm run's finished points, say).
+#[derive(Clone, Debug, Default)]
+pub struct Extra<'a> {
+    pub attrs: Vec<(&'a str, AttrValue)>,
+    pub arrays: Vec<(&'a str, Array)>,
+}
+
+/// Write the checkpoint of `state` at `point` to `path`, with the run's `extra` entries.
 pub fn write<const D: usize, S: Row>(
     path: &Path,
     id: &RunIdentity,
     state: &SolverState<D>,
     point: PointRef<'_, S>,
-    extra: &[(&str, AttrValue)],
+    extra: &Extra<'_>,
 ) -> anyhow::Result<()> {
     let mut attrs = vec![
         ("run", AttrValue::Str(id.run.into())),
@@ -159,12 +166,12 @@ pub fn write<const D: usize, S: Row>(
         ),
         ("sample_columns", AttrValue::Str(S::COLUMNS.join(","))),
     ];
-    attrs.extend(extra.iter().cloned());
+    attrs.extend(extra.attrs.iter().cloned());
     let samples = Array::F64 {
         values: point.samples.iter().flat_map(|s| s.to_row()).collect(),
         columns: S::COLUMNS.len(),
     };
-    let arrays = vec![
+    let mut arrays = vec![
         ("positions", flat(&state.positions)),
         ("velocity", flat(&state.velocity)),
         ("number_density", scalars(&state.number_density)),
@@ -178,6 +185,7 @@ pub fn write<const D: usize, S: Row>(
         ("samples", samples),
         ("protocol", scalars(point.protocol)),
     ];
+    arrays.extend(extra.arrays.iter().cloned());
     let owned = |list: Vec<(&str, AttrValue)>| -> Vec<(String, AttrValue)> {
         list.into_iter().map(|(n, v)| (n.to_string(), v)).collect()
     };
@@ -193,6 +201,21 @@ pub fn write<const D: usize, S: Row>(
     Ok(())
 }
 
+/// The parameter `name` a checkpoint was written with.
+pub fn parameter<'a>(file: &'a LoadedCheckpoint, name: &str) -> anyhow::Result<&'a AttrValue> {
+    file.checkpoint
+        .parameters
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, v)| v)
+        .with_context(|| {
+            format!(
+                "{}: the checkpoint does not record the parameter {name}",
+                file.path.display()
+            )
+        })
+}
+
 /// A checkpoint taken up: the solver state to restore, where the sampler goes on, and the
 /// file for the run's own attributes.
 pub struct Resumed<const D: usize, S> {
@@ -201,12 +224,23 @@ pub struct Resumed<const D: usize, S> {
     pub file: LoadedCheckpoint,
 }
 
-/// The checkpoint at `path` for the run `id`, checked against it; `Ok(None)` when there is
-/// no file (a fresh start). Every mismatch is an error that names the file and what differs.
+/// The checkpoint at `path` for the run `id`, checked against it and taken up; `Ok(None)`
+/// when there is no file (a fresh start). Every mismatch is an error that names the file
+/// and what differs.
 pub fn load<const D: usize, S: Row>(
     path: &Path,
     id: &RunIdentity,
 ) -> anyhow::Result<Option<Resumed<D, S>>> {
+    match open(path, id)? {
+        Some(file) => take_up(file, id).map(Some),
+        None => Ok(None),
+    }
+}
+
+/// The checkpoint at `path` checked for the run, the dimension, the axis and the scene of
+/// `id` (not its parameters: a run whose parameters depend on values in the checkpoint
+/// reads them first); `Ok(None)` when there is no file.
+pub fn open(path: &Path, id: &RunIdentity) -> anyhow::Result<Option<LoadedCheckpoint>> {
     if !path.exists() {
         return Ok(None);
     }
@@ -225,8 +259,11 @@ pub fn load<const D: usize, S: Row>(
         );
     }
     let dim = file.u64("dim")? as usize;
-    if dim != D {
-        bail!("{shown_path}: a checkpoint of a {dim}D run; the scene is {D}D");
+    if dim != id.dim {
+        bail!(
+            "{shown_path}: a checkpoint of a {dim}D run; the scene is {}D",
+            id.dim
+        );
     }
     let axis = file.u64("axis")? as usize;
     if axis != id.axis {
@@ -256,21 +293,24 @@ pub fn load<const D: usize, S: Row>(
             id.scene_sha256()?
         );
     }
+    Ok(Some(file))
+}
+
+/// The state and resume point of a checkpoint from [`open`], once its parameters are
+/// checked against those of `id`.
+pub fn take_up<const D: usize, S: Row>(
+    file: LoadedCheckpoint,
+    id: &RunIdentity,
+) -> anyhow::Result<Resumed<D, S>> {
+    let shown_path = file.path.display().to_string();
     for (name, value) in &id.parameters {
-        let stored = file
-            .checkpoint
-            .parameters
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, v)| v);
-        match stored {
-            Some(v) if v == value => {}
-            Some(v) => bail!(
+        let stored = parameter(&file, name)?;
+        if stored != value {
+            bail!(
                 "{shown_path}: written with {name} = {}; this run has {}: resume with the flags it was written with, or run without --resume",
-                shown(v),
+                shown(stored),
                 shown(value)
-            ),
-            None => bail!("{shown_path}: the checkpoint does not record the parameter {name}"),
+            );
         }
     }
     let columns = file.str("sample_columns")?;
@@ -328,7 +368,7 @@ pub fn load<const D: usize, S: Row>(
         target_time: file.f64("target_time_s")?,
         protocol: file.f64s("protocol", 1)?.to_vec(),
     };
-    Ok(Some(Resumed { state, point, file }))
+    Ok(Resumed { state, point, file })
 }
 
 /// Remove the checkpoint of a finished run, so a later `--resume` cannot take up a stale one.
