@@ -19,7 +19,7 @@ K     ?= 0.27074
 G     ?= 0.5887
 WATER_WETS  := --interfacial-tension 5.5 --wetting-density 1 --wetting-viscosity 1 --nonwetting-density 0.5 --nonwetting-viscosity 0.5
 OIL_WETS    := --interfacial-tension 5.5 --wetting-density 0.5 --wetting-viscosity 0.5 --nonwetting-density 1 --nonwetting-viscosity 1
-RUN   = $(PK) --threads 1 relperm $(OUT)/pack.h5 --permeability $(K) --max-steps $(STEPS)
+RUN   = $(PK) --threads 1 relperm $(OUT)/pack.h5 --force --permeability $(K) --max-steps $(STEPS)
 
 # The cost comparison: threads, steps per run, interleaved repetitions.
 COST_THREADS ?= 2
@@ -35,7 +35,7 @@ $(PK):
 
 $(OUT)/pack.h5: $(ROOT)/samples/grain_pack_2d_relperm.toml | $(PK)
 	mkdir -p $(OUT)
-	$(PK) mesh --packing $< --buffer 6 --smoothing-ratio 1.6 -o $@
+	$(PK) mesh --packing $< --buffer 6 --smoothing-ratio 1.6 -o $@ --force
 
 $(OUT)/drain/relperm.json: $(OUT)/pack.h5
 	$(RUN) $(OIL_WETS) -o $(OUT)/drain --process drainage --acceleration $(G)

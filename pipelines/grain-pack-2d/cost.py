@@ -16,10 +16,10 @@ for r in range(int(reps)):
     fl = os.path.join(out, f"cost-flow-{r}")
     subprocess.run([pk, "--threads", threads, "relperm", pack, *fluids, "--permeability", k,
                     "--acceleration", g, "--process", "drainage", "--max-steps", steps,
-                    "-o", rp], **quiet)
+                    "-o", rp, "--force"], **quiet)
     # The single-phase run: the wetting fluid alone at the same drive.
     subprocess.run([pk, "--threads", threads, "flow", pack, "--solver", "lagrangian", "--density", "1", "--viscosity", "1",
-                    "--acceleration", g, "--max-steps", steps, "-o", fl], **quiet)
+                    "--acceleration", g, "--max-steps", steps, "-o", fl, "--force"], **quiet)
     s2 = json.load(open(os.path.join(rp, "relperm.json")))["step_wall_s"]
     s1 = json.load(open(os.path.join(fl, "flow.json")))["step_wall_s"]
     two.append(sum(s2.values()))

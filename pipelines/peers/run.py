@@ -106,10 +106,10 @@ def mesh_porekit():
     png, raw = os.path.join(WORK, "slit.png"), os.path.join(WORK, "slab.raw")
     cmds = {
         "2d": [POREKIT, "-q", "mesh", "--image", png, "--voxel-size", "1e-3", "--buffer", "0",
-               "--lateral", "walls", "-o", os.path.join(WORK, "slit.h5")],
+               "--lateral", "walls", "-o", os.path.join(WORK, "slit.h5"), "--force"],
         "3d": [POREKIT, "-q", "mesh", "--image", raw, "--dims", "40,26,20", "--dtype", "u8",
                "--voxel-size", "1e-3", "--buffer", "0", "--lateral", "periodic",
-               "-o", os.path.join(WORK, "slab.h5")],
+               "-o", os.path.join(WORK, "slab.h5"), "--force"],
     }
     info = {}
     for case, cmd in cmds.items():
@@ -193,7 +193,7 @@ def porekit_umax(vtu, n_fluid):
 def run_porekit(case, threads, steps, tag, tolerance="1e-12", vtk=False):
     scene = os.path.join(WORK, "slit.h5" if case == "2d" else "slab.h5")
     outdir = os.path.join(WORK, f"porekit_{tag}")
-    cmd = [POREKIT, "--threads", str(threads), "flow", scene, "-o", outdir, "--solver", "lagrangian",
+    cmd = [POREKIT, "--threads", str(threads), "flow", scene, "-o", outdir, "--force", "--solver", "lagrangian",
            "--density", str(RHO), "--viscosity", str(MU), "--acceleration", str(G)]
     if steps:
         cmd += ["--max-steps", str(steps)]

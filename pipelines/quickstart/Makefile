@@ -31,25 +31,25 @@ $(PK): build
 # spacing 0.5).
 $(OUT)/pack2d.h5: $(SAMPLES)/grain_pack_2d.toml | build
 	mkdir -p $(OUT)
-	$(PK) mesh --packing $< -o $@ --vtk
+	$(PK) mesh --packing $< -o $@ --vtk --force
 $(OUT)/pack2d-flow/flow.json: $(OUT)/pack2d.h5
-	$(PK) flow $< -o $(OUT)/pack2d-flow --density 1 --viscosity 0.25 --acceleration 1e-5 --tolerance 1e-3 --vtk
+	$(PK) flow $< -o $(OUT)/pack2d-flow --force --density 1 --viscosity 0.25 --acceleration 1e-5 --tolerance 1e-3 --vtk
 
 # 3D: a 32^3 crop of the 64^3 voxel random sphere pack, voxel 5 um, walls on the lateral
 # faces, water at Re ~ 0.01 (the drive is chosen automatically).
 $(OUT)/spheres64.h5: $(SAMPLES)/spheres64.tif | build
 	mkdir -p $(OUT)
-	$(PK) mesh --image $< --voxel-size 5e-6 --crop 0:32,0:32,0:32 -o $@ --vtk
+	$(PK) mesh --image $< --voxel-size 5e-6 --crop 0:32,0:32,0:32 -o $@ --vtk --force
 $(OUT)/spheres64-flow/flow.json: $(OUT)/spheres64.h5
-	$(PK) flow $< -o $(OUT)/spheres64-flow --tolerance 1e-3 --vtk
+	$(PK) flow $< -o $(OUT)/spheres64-flow --force --tolerance 1e-3 --vtk
 
 # 2D drainage demo on the same grain pack with 3 h inlet/outlet buffers (reduced units:
 # sigma 5.5, density and viscosity ratio 2, Ca 0.018); 4000 steps only, so not converged.
 $(OUT)/pack2d-buffered.h5: $(SAMPLES)/grain_pack_2d_relperm.toml | build
 	mkdir -p $(OUT)
-	$(PK) mesh --packing $< --buffer 6 --smoothing-ratio 1.6 -o $@
+	$(PK) mesh --packing $< --buffer 6 --smoothing-ratio 1.6 -o $@ --force
 $(OUT)/drain2d/relperm.json: $(OUT)/pack2d-buffered.h5
-	$(PK) relperm $< -o $(OUT)/drain2d --process drainage --interfacial-tension 5.5 --wetting-density 1 --wetting-viscosity 1 \
+	$(PK) relperm $< -o $(OUT)/drain2d --force --process drainage --interfacial-tension 5.5 --wetting-density 1 --wetting-viscosity 1 \
 		--nonwetting-density 0.5 --nonwetting-viscosity 0.5 --capillary-number 0.018 --max-steps 4000 --vtk
 
 # Fast tier first (the edit loop), then the slow tier (#[ignore = "validation"]).

@@ -94,6 +94,11 @@ pub struct FlowArgs {
     /// Lagrangian solver) [default: 300]
     #[arg(long, value_name = "SECONDS")]
     pub checkpoint_every: Option<f64>,
+    /// Replace the results of an earlier run in the output directory (porekit's own files
+    /// there only); without it such a directory is refused.
+    #[arg(long, conflicts_with = "resume")]
+    #[serde(default)]
+    pub force: bool,
 }
 
 impl Renamed for FlowArgs {
@@ -177,6 +182,7 @@ impl FlowArgs {
             steady,
             vtk: a.vtk,
             resume: a.resume,
+            force: a.force,
             checkpoint_every,
         })
     }

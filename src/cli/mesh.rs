@@ -34,6 +34,10 @@ pub struct MeshArgs {
     /// Output scene (HDF5).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// Replace an existing scene (and --vtk file); without it an existing output is refused.
+    #[arg(long)]
+    #[serde(default, skip_serializing)]
+    pub force: bool,
     /// Also write the scene as VTU for ParaView: at PATH, or without one beside the output
     /// (scene.vtu for -o scene.h5). Config key: `vtk = true` or `vtk = "PATH"`.
     #[arg(long, value_name = "PATH", num_args = 0..=1, default_missing_value = "",
@@ -251,6 +255,7 @@ impl MeshArgs {
             smooth_passes: a.smooth.unwrap_or(0),
             relax_iterations: a.relax_iterations.unwrap_or(200),
             relax_tolerance,
+            force: a.force,
             source: toml::to_string(&a).unwrap_or_default(),
         })
     }

@@ -99,6 +99,11 @@ pub struct RelpermArgs {
     /// Wall seconds between checkpoints (0: at every sample) [default: 300]
     #[arg(long, value_name = "SECONDS")]
     pub checkpoint_every: Option<f64>,
+    /// Replace the results of an earlier run in the output directory (porekit's own files
+    /// there only); without it such a directory is refused.
+    #[arg(long, conflicts_with = "resume")]
+    #[serde(default)]
+    pub force: bool,
 }
 
 impl Renamed for RelpermArgs {
@@ -225,6 +230,7 @@ impl RelpermArgs {
             frame_every,
             kr_log: a.kr_log,
             resume: a.resume,
+            force: a.force,
             checkpoint_every: checkpoint_every(a.checkpoint_every)?,
         })
     }

@@ -11,6 +11,7 @@ use crate::pipeline::figures::{
     lagrangian_convergence_figure, steady_convergence_figure, RunStatus,
 };
 use crate::pipeline::interrupt::{self, Interrupted, Signal};
+use crate::pipeline::outdir::{self, Claim, OutputDir};
 use crate::pipeline::resume::{self, RunIdentity, Schedule};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
@@ -47,8 +48,10 @@ pub struct FlowSettings {
     pub vtk: bool,
     /// Continue the steady solves from the output directory's checkpoints.
     pub resume: bool,
-    /// Wall seconds between steady-solve checkpoints (0: at every restart).
+    /// Wall seconds between checkpoints (0: at every restart or sample).
     pub checkpoint_every: Real,
+    /// Replace the files of an earlier run in the output directory.
+    pub force: bool,
 }
 
 /// Stopping rule and method of the steady solve.
@@ -296,8 +299,14 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
         ]
     });
     crate::io::refuse_overwriting_input(&s.scene, written.map(|name| s.output.join(name)))?;
-    std::fs::create_dir_all(&s.output)
-        .with_context(|| format!("cannot create output directory {}", s.output.display()))?;
+    let _output_dir = OutputDir::claim(
+        &s.output,
+        outdir::Command::Flow,
+        Claim {
+            force: s.force,
+            resume: s.resume,
+        },
+    )?;
     let many = axes.len() > 1;
     let suffix = |a: usize| {
         if many {

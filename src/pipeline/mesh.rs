@@ -52,6 +52,8 @@ pub struct MeshSettings {
     pub smooth_passes: usize,
     pub relax_iterations: usize,
     pub relax_tolerance: Real,
+    /// Replace existing output files.
+    pub force: bool,
     /// The settings as TOML, stored in the scene.
     pub source: String,
 }
@@ -67,6 +69,14 @@ pub fn run(s: &MeshSettings) -> anyhow::Result<()> {
     io::refuse_overwriting_input(input, outputs.iter().cloned())?;
     for output in &outputs {
         io::require_output_directory(output)?;
+        // A scene is replaced only on request, as flow and relperm replace results only
+        // with --force: a re-run never silently overwrites an earlier one.
+        if !s.force && output.exists() {
+            bail!(
+                "{}: the file exists; choose another output path or add --force to replace it",
+                output.display()
+            );
+        }
     }
     let start = Instant::now();
     match &s.input {

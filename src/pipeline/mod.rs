@@ -7,6 +7,7 @@ pub mod flow;
 pub mod info;
 pub mod interrupt;
 pub mod mesh;
+pub mod outdir;
 pub mod relperm;
 pub mod resume;
 pub mod state;

@@ -17,6 +17,7 @@ use crate::physics::Fluid;
 use crate::pipeline::describe::describe;
 use crate::pipeline::figures::{kr_figure, recovery_figure, EndPoint, KrCurves, RunStatus};
 use crate::pipeline::interrupt::{self, Interrupted};
+use crate::pipeline::outdir::{self, Claim, OutputDir};
 use crate::pipeline::resume::{self, Resumed, RunIdentity, Schedule};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
@@ -89,6 +90,8 @@ pub struct RelpermSettings {
     pub resume: bool,
     /// Wall seconds between checkpoints (0: at every sample).
     pub checkpoint_every: Real,
+    /// Replace the files of an earlier run in the output directory.
+    pub force: bool,
 }
 
 pub fn run(s: &RelpermSettings) -> anyhow::Result<()> {
@@ -131,8 +134,14 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
         "series.pvd",
     ];
     crate::io::refuse_overwriting_input(&s.scene, written.map(|name| s.output.join(name)))?;
-    std::fs::create_dir_all(&s.output)
-        .with_context(|| format!("cannot create output directory {}", s.output.display()))?;
+    let _output_dir = OutputDir::claim(
+        &s.output,
+        outdir::Command::Relperm,
+        Claim {
+            force: s.force,
+            resume: s.resume,
+        },
+    )?;
     let start = Instant::now();
     let section = Section::of(&scene);
     let mut checkpoints = Checkpoints {
