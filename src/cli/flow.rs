@@ -3,6 +3,7 @@
 use super::choices::{DensityMethodArg, DriveAxis, SolverArg};
 use super::{checkpoint_every, flags_over_config, positive, Origin, Renamed};
 use crate::pipeline::flow::{FlowSettings, SteadySpec};
+use crate::pipeline::memory::parse_size;
 use crate::solvers::params::{DensityMethod, Sweeps};
 use crate::solvers::plan::RunSpec;
 use crate::solvers::FlowSolverKind;
@@ -99,6 +100,10 @@ pub struct FlowArgs {
     #[arg(long, conflicts_with = "resume")]
     #[serde(default)]
     pub force: bool,
+    /// Refuse a run estimated to need more memory than SIZE (bytes, or with K, M, G, T:
+    /// powers of 1024) before allocating it. Default: 80 % of the RAM.
+    #[arg(long, value_name = "SIZE")]
+    pub max_memory: Option<String>,
 }
 
 impl Renamed for FlowArgs {
@@ -183,6 +188,7 @@ impl FlowArgs {
             vtk: a.vtk,
             resume: a.resume,
             force: a.force,
+            max_memory: a.max_memory.as_deref().map(parse_size).transpose()?,
             checkpoint_every,
         })
     }

@@ -38,6 +38,11 @@ pub struct MeshArgs {
     #[arg(long)]
     #[serde(default, skip_serializing)]
     pub force: bool,
+    /// Refuse a scene estimated to need more memory than SIZE (bytes, or with K, M, G, T:
+    /// powers of 1024) before meshing it. Default: 80 % of the RAM.
+    #[arg(long, value_name = "SIZE")]
+    #[serde(default, skip_serializing)]
+    pub max_memory: Option<String>,
     /// Also write the scene as VTU for ParaView: at PATH, or without one beside the output
     /// (scene.vtu for -o scene.h5). Config key: `vtk = true` or `vtk = "PATH"`.
     #[arg(long, value_name = "PATH", num_args = 0..=1, default_missing_value = "",
@@ -256,6 +261,11 @@ impl MeshArgs {
             relax_iterations: a.relax_iterations.unwrap_or(200),
             relax_tolerance,
             force: a.force,
+            max_memory: a
+                .max_memory
+                .as_deref()
+                .map(crate::pipeline::memory::parse_size)
+                .transpose()?,
             source: toml::to_string(&a).unwrap_or_default(),
         })
     }

@@ -4,6 +4,7 @@ use super::choices::ProcessArg;
 use super::{checkpoint_every, flags_over_config, positive, rename, Origin, Renamed};
 use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use crate::physics::Fluid;
+use crate::pipeline::memory::parse_size;
 use crate::pipeline::relperm::{Process, RelpermSettings};
 use crate::units::Units;
 use anyhow::{bail, Context};
@@ -104,6 +105,10 @@ pub struct RelpermArgs {
     #[arg(long, conflicts_with = "resume")]
     #[serde(default)]
     pub force: bool,
+    /// Refuse a run estimated to need more memory than SIZE (bytes, or with K, M, G, T:
+    /// powers of 1024) before allocating it. Default: 80 % of the RAM.
+    #[arg(long, value_name = "SIZE")]
+    pub max_memory: Option<String>,
 }
 
 impl Renamed for RelpermArgs {
@@ -231,6 +236,7 @@ impl RelpermArgs {
             kr_log: a.kr_log,
             resume: a.resume,
             force: a.force,
+            max_memory: a.max_memory.as_deref().map(parse_size).transpose()?,
             checkpoint_every: checkpoint_every(a.checkpoint_every)?,
         })
     }

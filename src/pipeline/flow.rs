@@ -11,6 +11,7 @@ use crate::pipeline::figures::{
     lagrangian_convergence_figure, steady_convergence_figure, RunStatus,
 };
 use crate::pipeline::interrupt::{self, Interrupted, Signal};
+use crate::pipeline::memory;
 use crate::pipeline::outdir::{self, Claim, OutputDir};
 use crate::pipeline::resume::{self, RunIdentity, Schedule};
 use crate::pipeline::state::{self, flatten, Snapshot};
@@ -52,6 +53,8 @@ pub struct FlowSettings {
     pub checkpoint_every: Real,
     /// Replace the files of an earlier run in the output directory.
     pub force: bool,
+    /// `--max-memory` (bytes); `None`: the default share of the RAM.
+    pub max_memory: Option<u64>,
 }
 
 /// Stopping rule and method of the steady solve.
@@ -287,6 +290,7 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
     if solver == FlowSolverKind::Steady && re >= FlowSolverKind::STEADY_MAX_REYNOLDS {
         warn!("expected pore Reynolds number {re:.3} >= 1: the steady solver leaves inertia out; --solver lagrangian includes it");
     }
+    check_memory(s, &scene, solver)?;
     let written = ["", "-x", "-y", "-z"].into_iter().flat_map(|sfx| {
         [
             "flow.json".to_string(),
@@ -417,6 +421,40 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
         .into()),
         None => Ok(()),
     }
+}
+
+/// Refuse a run whose estimated memory exceeds `--max-memory` (`pipeline::memory`), before
+/// the solver allocates it.
+fn check_memory<const D: usize>(
+    s: &FlowSettings,
+    scene: &Scene<D>,
+    solver: FlowSolverKind,
+) -> anyhow::Result<()> {
+    let n = scene.particles.len() as Real;
+    let need = match solver {
+        FlowSolverKind::Lagrangian => n * memory::FLOW_BYTES_PER_PARTICLE as Real,
+        FlowSolverKind::Steady => {
+            // Velocity and pressure per fluid particle, and the gauge multiplier.
+            let unknowns = scene.particles.n_fluid * (D + 1) + 1;
+            let vectors = match s.steady.method(unknowns) {
+                Method::Gmres { restart } => restart + 4,
+                Method::Bicgstab => 8,
+            };
+            n * memory::STEADY_BYTES_PER_PARTICLE as Real
+                + (vectors * unknowns * std::mem::size_of::<Real>()) as Real
+        }
+    };
+    memory::check(
+        memory::limit(s.max_memory).as_ref(),
+        need,
+        &format!(
+            "{}: the {} run on {} particles",
+            s.scene.display(),
+            solver.name(),
+            scene.particles.len()
+        ),
+        "mesh a smaller or coarser scene (porekit mesh --crop, --particles-per-voxel)",
+    )
 }
 
 fn run_axis<const D: usize>(

@@ -5,6 +5,7 @@ use crate::io::image::{read_volume, ArrayAxes, ImageSource, RawLayout};
 use crate::kernel::{Kernel, KernelKind};
 use crate::math::{axis_name, Axis, Domain, Real, Vector};
 use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
+use crate::pipeline::memory;
 use crate::scene::VoxelGrid;
 use crate::seeding::{build_scene, MeshParams, RelaxParams};
 use crate::units::{self, LengthUnit, Units};
@@ -54,6 +55,8 @@ pub struct MeshSettings {
     pub relax_tolerance: Real,
     /// Replace existing output files.
     pub force: bool,
+    /// `--max-memory` (bytes); `None`: the default share of the RAM.
+    pub max_memory: Option<u64>,
     /// The settings as TOML, stored in the scene.
     pub source: String,
 }
@@ -95,6 +98,11 @@ pub fn run(s: &MeshSettings) -> anyhow::Result<()> {
                 warn!("{m}");
             })?;
             let spec = units::packing_in_metres(spec, unit);
+            let mut lengths = spec.size.clone();
+            if let Some(l) = lengths.get_mut(s.flow_axis.index()) {
+                *l += 2.0 * s.buffer.unwrap_or(0) as Real * spec.spacing;
+            }
+            check_mesh_memory(s, &lengths, spec.spacing, 0, file)?;
             crate::with_dim!(spec.dim, mesh_packing(s, &spec, unit, file, &text, start))
         }
     }
@@ -213,6 +221,33 @@ fn crop_volume(volume: Volume, crop: &[(usize, usize)], path: &Path) -> anyhow::
     })
 }
 
+/// Refuse a scene whose meshing is estimated to need more than `--max-memory`
+/// (`pipeline::memory`): a particle per lattice site of the domain (`lengths` at `spacing`),
+/// before any is seeded, and the distance transform of `voxels` image voxels.
+fn check_mesh_memory(
+    s: &MeshSettings,
+    lengths: &[Real],
+    spacing: Real,
+    voxels: usize,
+    input: &Path,
+) -> anyhow::Result<()> {
+    let sites: Real = lengths
+        .iter()
+        .map(|l| (l / spacing).ceil().max(1.0))
+        .product();
+    let need = sites * memory::MESH_BYTES_PER_SITE as Real
+        + voxels as Real * memory::MESH_BYTES_PER_VOXEL as Real;
+    memory::check(
+        memory::limit(s.max_memory).as_ref(),
+        need,
+        &format!(
+            "{}: a scene of about {sites:.3e} particles (spacing {spacing:e})",
+            input.display()
+        ),
+        "mesh a --crop, fewer --particles-per-voxel or a coarser spacing",
+    )
+}
+
 /// Common scene parameters once the dimension, spacing and domain are known.
 struct Layout<const D: usize> {
     domain: Domain<D>,
@@ -276,6 +311,12 @@ fn mesh_image<const D: usize>(
     let lateral = [s.lateral == Lateral::Periodic; D];
     let default_buffer = (s.kernel.support_factor() * s.smoothing_ratio).ceil() as usize;
     let lay = layout::<D>(s, size, spacing, lateral, default_buffer)?;
+
+    let input = match &s.input {
+        Input::Image { path, .. } | Input::Packing(path) => path,
+    };
+    let voxels = seg.dims.iter().product();
+    check_mesh_memory(s, lay.domain.lengths().as_slice(), spacing, voxels, input)?;
 
     // Signed distance on the voxel grid; the sample wraps along the flow axis only without buffers.
     let t = Instant::now();

@@ -6,6 +6,7 @@ pub mod figures;
 pub mod flow;
 pub mod info;
 pub mod interrupt;
+pub mod memory;
 pub mod mesh;
 pub mod outdir;
 pub mod relperm;

@@ -13,10 +13,12 @@ use crate::io::table::{write_relperm_csv, RelpermRow};
 use crate::io::vtk::VtuSeries;
 use crate::io::{write_bytes_atomic, AttrValue, FieldRef};
 use crate::math::{axis_name, Real};
+use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use crate::physics::Fluid;
 use crate::pipeline::describe::describe;
 use crate::pipeline::figures::{kr_figure, recovery_figure, EndPoint, KrCurves, RunStatus};
 use crate::pipeline::interrupt::{self, Interrupted};
+use crate::pipeline::memory;
 use crate::pipeline::outdir::{self, Claim, OutputDir};
 use crate::pipeline::resume::{self, Resumed, RunIdentity, Schedule};
 use crate::pipeline::state::{self, flatten, Snapshot};
@@ -92,6 +94,8 @@ pub struct RelpermSettings {
     pub checkpoint_every: Real,
     /// Replace the files of an earlier run in the output directory.
     pub force: bool,
+    /// `--max-memory` (bytes); `None`: the default share of the RAM.
+    pub max_memory: Option<u64>,
 }
 
 pub fn run(s: &RelpermSettings) -> anyhow::Result<()> {
@@ -123,6 +127,20 @@ fn run_dim<const D: usize>(s: &RelpermSettings) -> anyhow::Result<()> {
     if let Some(w) = &kernel_warning {
         warn!("{w}");
     }
+    // The far pair lists grow with the cutoff to the power of the dimension.
+    let pairs = (s.pair_cutoff / DEFAULT_PAIR_CUTOFF)
+        .powi(D as i32)
+        .max(1.0);
+    memory::check(
+        memory::limit(s.max_memory).as_ref(),
+        scene.particles.len() as Real * memory::RELPERM_BYTES_PER_PARTICLE as Real * pairs,
+        &format!(
+            "{}: the two-phase run on {} particles",
+            s.scene.display(),
+            scene.particles.len()
+        ),
+        "mesh a smaller or coarser scene (porekit mesh --crop, --particles-per-voxel), or a smaller --pair-cutoff",
+    )?;
     let written = [
         "relperm.json",
         "relperm.csv",

@@ -1,0 +1,178 @@
+//! `--max-memory`: each stage estimates the memory it will need from its input (particle
+//! counts, image size) before it allocates the bulk of it, and refuses a run above the
+//! limit with a named error instead of failing in the allocator. The limit defaults to 80 %
+//! of the RAM in /proc/meminfo (none where that cannot be read).
+//!
+//! The costs per particle are peak resident sizes measured on the 64^3 sphere pack
+//! (samples/spheres64.tif) and its 32^3 crop at 8 particles per voxel, with about 1.5x
+//! margin: mesh 130 B per lattice site (seeding, relaxation and neighbour lists), flow 790 B
+//! per particle (Lagrangian) and 1240 B plus the Krylov vectors (steady), relperm 1570 B.
+
+use anyhow::{bail, Context};
+
+/// Bytes per lattice site while meshing, and per image voxel (distance transform).
+pub const MESH_BYTES_PER_SITE: u64 = 200;
+pub const MESH_BYTES_PER_VOXEL: u64 = 16;
+/// Bytes per particle of a Lagrangian flow run.
+pub const FLOW_BYTES_PER_PARTICLE: u64 = 1200;
+/// Bytes per particle of a steady solve, besides its Krylov vectors.
+pub const STEADY_BYTES_PER_PARTICLE: u64 = 1800;
+/// Bytes per particle of a two-phase run at the default pair cutoff (5 spacings); the far
+/// pair lists grow with the cutoff to the power of the dimension.
+pub const RELPERM_BYTES_PER_PARTICLE: u64 = 2400;
+
+/// Where the limit in force comes from, for the messages.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Source {
+    Flag,
+    /// 80 % of this many bytes of RAM.
+    Ram(u64),
+}
+
+/// The memory a run may use.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Limit {
+    pub bytes: u64,
+    pub source: Source,
+}
+
+/// `--max-memory SIZE`: bytes, or a number with K, M, G or T (powers of 1024; a trailing
+/// `B` or `iB` is allowed).
+pub fn parse_size(text: &str) -> anyhow::Result<u64> {
+    let t = text.trim();
+    let upper = t.to_ascii_uppercase();
+    let number_end = upper
+        .find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'E' || c == '+' || c == '-'))
+        .unwrap_or(upper.len());
+    let (number, unit) = upper.split_at(number_end);
+    let shown_unit = &t[number_end..];
+    let scale: f64 = match unit.trim() {
+        "" | "B" => 1.0,
+        "K" | "KB" | "KIB" => 1024.0,
+        "M" | "MB" | "MIB" => 1024f64.powi(2),
+        "G" | "GB" | "GIB" => 1024f64.powi(3),
+        "T" | "TB" | "TIB" => 1024f64.powi(4),
+        _ => bail!(
+            "--max-memory {text:?}: unknown unit {shown_unit:?} (give bytes, or a number with K, M, G or T)"
+        ),
+    };
+    let value: f64 = number.parse().with_context(|| {
+        format!(
+            "--max-memory {text:?}: {:?} is not a number",
+            &t[..number_end]
+        )
+    })?;
+    let bytes = value * scale;
+    if !(bytes.is_finite() && bytes >= 1.0) {
+        bail!("--max-memory must be a positive size, got {text:?}");
+    }
+    Ok(bytes.min(u64::MAX as f64) as u64)
+}
+
+/// Total RAM from /proc/meminfo (`MemTotal`, kB).
+fn total_ram() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// The limit in force: `flag` (bytes) when given, else 80 % of the RAM.
+pub fn limit(flag: Option<u64>) -> Option<Limit> {
+    match flag {
+        Some(bytes) => Some(Limit {
+            bytes,
+            source: Source::Flag,
+        }),
+        None => total_ram().map(|ram| Limit {
+            bytes: ram / 5 * 4,
+            source: Source::Ram(ram),
+        }),
+    }
+}
+
+/// A byte count for messages: `12.3 GiB`.
+pub fn shown(bytes: u64) -> String {
+    let units = ["B", "KiB", "MiB", "GiB", "TiB", "PiB"];
+    let mut v = bytes as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < units.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    if u == 0 {
+        format!("{bytes} B")
+    } else {
+        format!("{v:.1} {}", units[u])
+    }
+}
+
+/// Refuse a run that needs about `need` bytes (`what` says for what, `advice` what else
+/// to do) when that exceeds `limit`.
+pub fn check(limit: Option<&Limit>, need: f64, what: &str, advice: &str) -> anyhow::Result<()> {
+    let Some(limit) = limit else {
+        return Ok(());
+    };
+    let need = if need.is_finite() {
+        need.min(u64::MAX as f64) as u64
+    } else {
+        u64::MAX
+    };
+    if need <= limit.bytes {
+        return Ok(());
+    }
+    let limit_text = match limit.source {
+        Source::Flag => format!("--max-memory {}", shown(limit.bytes)),
+        Source::Ram(ram) => format!(
+            "the default --max-memory {} (80 % of the {} of RAM)",
+            shown(limit.bytes),
+            shown(ram)
+        ),
+    };
+    bail!(
+        "{what} needs about {} of memory, more than {limit_text}: {advice}, or raise --max-memory",
+        shown(need)
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_parse_in_powers_of_1024_and_bad_ones_are_named() {
+        assert_eq!(parse_size("4096").unwrap(), 4096);
+        assert_eq!(parse_size("2K").unwrap(), 2048);
+        assert_eq!(parse_size("1.5G").unwrap(), 3 << 29);
+        assert_eq!(parse_size("8GiB").unwrap(), 8 << 30);
+        assert_eq!(parse_size("1tb").unwrap(), 1 << 40);
+        assert_eq!(parse_size("1e3").unwrap(), 1000);
+        for bad in ["", "lots", "5Q", "-1G", "0", "NaN"] {
+            let e = parse_size(bad).unwrap_err().to_string();
+            assert!(e.contains("--max-memory"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_need_above_the_limit_is_refused_with_both_sizes() {
+        let l = Limit {
+            bytes: 1 << 30,
+            source: Source::Flag,
+        };
+        assert!(check(Some(&l), (1u64 << 30) as f64, "x", "y").is_ok());
+        let e = check(
+            Some(&l),
+            3.0 * (1u64 << 30) as f64,
+            "the scene",
+            "mesh coarser",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("3.0 GiB") && e.contains("--max-memory 1.0 GiB") && e.contains("coarser"),
+            "{e}"
+        );
+        assert!(check(None, f64::INFINITY, "x", "y").is_ok());
+        assert!(limit(None).is_none_or(|l| l.bytes > 0));
+    }
+}
