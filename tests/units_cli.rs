@@ -270,7 +270,7 @@ fn each_stage_prints_one_result_line_on_stdout() {
     );
     assert!(stderr(&o).contains("wrote"), "{}", stderr(&o));
     // Quiet runs still print the result.
-    let o = porekit(&["-q", "flow", s(&scene), "-o", s(&out)]);
+    let o = porekit(&["-q", "flow", s(&scene), "-o", s(&out), "--force"]);
     assert_ok(&o);
     assert_eq!(stdout(&o).lines().count(), 1, "{}", stdout(&o));
     assert!(stdout(&o).starts_with("k = "), "{}", stdout(&o));
