@@ -8,6 +8,7 @@ use porekit::kernel::KernelKind;
 use porekit::math::{Real, Vector};
 use porekit::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use porekit::physics::Fluid;
+use porekit::random::Rng;
 use porekit::solvers::integrator::FlowSolver;
 use porekit::solvers::model::Model;
 use porekit::solvers::params::{DensityMethod, Sweeps};
@@ -17,17 +18,11 @@ use porekit::solvers::relperm::wetting_first_phases;
 /// Random velocities of a tenth of the sound speed, so that neighbours approach each other
 /// and the lists are rebuilt within a few hundred steps.
 fn stir<const D: usize, M: Model<D>>(s: &mut FlowSolver<D, M>, seed: u64) {
-    let mut state = seed;
-    let mut uniform = || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as Real / (1u64 << 53) as Real
-    };
+    let mut rng = Rng::new(seed);
     let c = s.eos.sound_speed;
     for v in &mut s.velocity[..s.n_fluid] {
         for a in 0..D {
-            v[a] = 0.2 * c * (uniform() - 0.5);
+            v[a] = 0.2 * c * (rng.uniform() - 0.5);
         }
     }
 }
