@@ -263,8 +263,10 @@ fn take_lock(lock: &Path) -> anyhow::Result<()> {
                         lock.display(),
                         holder.map_or("an unreadable pid".to_string(), |p| format!("pid {p}"))
                     );
-                    // Another run may take it over at the same moment: whoever creates the
-                    // new file first holds it, the other is refused.
+                    // A run that finds the lock gone between these two lines is refused by
+                    // `create_new`. Two runs taking over the same stale lock within that
+                    // instant could both hold it (one removing the other's new file); the
+                    // window is the time between reading the pid and removing the file.
                     let _ = std::fs::remove_file(lock);
                     create().map_err(|e| {
                         anyhow::anyhow!(
