@@ -40,6 +40,23 @@ fn flow(scene: &Path, out: &Path, more: &[&str]) -> Output {
     common::porekit(&args)
 }
 
+/// `porekit -q relperm SCENE -o OUT --process steady-state --permeability 1e-9 MORE...`.
+fn steady_relperm(scene: &Path, out: &Path, more: &[&str]) -> Output {
+    let mut args = vec![
+        "-q",
+        "relperm",
+        s(scene),
+        "-o",
+        s(out),
+        "--process",
+        "steady-state",
+        "--permeability",
+        "1e-9",
+    ];
+    args.extend_from_slice(more);
+    common::porekit(&args)
+}
+
 fn names(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
@@ -114,30 +131,9 @@ fn a_rerun_is_refused_without_force_and_force_replaces_only_porekit_files() {
         &["run", "flow.json", "state.h5", "--force", "--resume"],
     );
     assert_eq!(std::fs::read(out.join("flow.json")).unwrap(), before);
-    let relperm = common::porekit(&[
-        "-q",
-        "relperm",
-        s(&scene),
-        "-o",
-        s(&out),
-        "--process",
-        "steady-state",
-        "--permeability",
-        "1e-9",
-    ]);
+    let relperm = steady_relperm(&scene, &out, &[]);
     assert_refused(&relperm, &["flow.json", "--force"]);
-    let resumed = common::porekit(&[
-        "-q",
-        "relperm",
-        s(&scene),
-        "-o",
-        s(&out),
-        "--process",
-        "steady-state",
-        "--permeability",
-        "1e-9",
-        "--resume",
-    ]);
+    let resumed = steady_relperm(&scene, &out, &["--resume"]);
     assert_refused(&resumed, &["--resume", "another command", "flow.json"]);
     assert!(
         !out.join(".porekit.lock").exists(),
