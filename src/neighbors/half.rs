@@ -93,6 +93,8 @@ pub struct HalfList {
     n_fluid: usize,
     blocks: Vec<Block>,
     buffer_len: usize,
+    /// Whether each query's neighbours are in ascending order (fluid before walls).
+    sorted: bool,
 }
 
 impl HalfList {
@@ -154,7 +156,24 @@ impl HalfList {
             n_fluid,
             blocks,
             buffer_len,
+            sorted: false,
         }
+    }
+
+    /// Sort each query's neighbours ascending, so its fluid neighbours come before its walls
+    /// (which [`HalfList::sum_split`] needs) and are read in memory order. Slots change:
+    /// per-slot quantities are to be computed after.
+    pub fn sort_rows(&mut self) {
+        let offsets = &self.list.offsets;
+        let mut rows: Vec<&mut [u32]> = Vec::with_capacity(self.list.len());
+        let mut rest = self.list.indices.as_mut_slice();
+        for i in 0..offsets.len() - 1 {
+            let (head, tail) = rest.split_at_mut(offsets[i + 1] - offsets[i]);
+            rows.push(head);
+            rest = tail;
+        }
+        rows.into_par_iter().for_each(|r| r.sort_unstable());
+        self.sorted = true;
     }
 
     pub fn n_fluid(&self) -> usize {
@@ -208,6 +227,51 @@ impl HalfList {
         term: impl Fn(usize, usize, usize) -> Option<T> + Sync,
         finish: impl Fn(usize, &mut T) + Sync,
     ) {
+        self.sum_blocks(scratch, out, |b, buf| self.sum_block(b, buf, &term), finish);
+    }
+
+    /// [`HalfList::sum_slots`] with the fluid and the wall neighbours given separate terms,
+    /// so neither loop tests which kind its partner is: `fluid(i, j, k)` for `j` a fluid
+    /// particle (added to both), `wall(i, j, k)` for a wall (added to `i`). Needs
+    /// [`HalfList::sort_rows`].
+    pub fn sum_split<T: PairSum>(
+        &self,
+        scratch: &mut Vec<T>,
+        out: &mut [T],
+        fluid: impl Fn(usize, usize, usize) -> T + Sync,
+        wall: impl Fn(usize, usize, usize) -> T + Sync,
+    ) {
+        assert!(self.sorted, "sum_split needs rows sorted by sort_rows");
+        let block = |b: &Block, buf: &mut [T]| {
+            buf.fill(T::zero());
+            for i in b.start..b.end {
+                let mut own = T::zero();
+                let (lo, hi) = (self.list.offsets[i], self.list.offsets[i + 1]);
+                let row = &self.list.indices[lo..hi];
+                let split = lo + row.partition_point(|&j| (j as usize) < self.n_fluid);
+                for (k, &j) in (lo..split).zip(&row[..split - lo]) {
+                    let t = fluid(i, j as usize, k);
+                    own.add(t);
+                    buf[j as usize - b.start].add(t.partner());
+                }
+                for (k, &j) in (split..hi).zip(&row[split - lo..]) {
+                    own.add(wall(i, j as usize, k));
+                }
+                buf[i - b.start].add(own);
+            }
+        };
+        self.sum_blocks(scratch, out, block, |_, _| {});
+    }
+
+    /// Run `block` on every block's buffer (in parallel), then add the buffers into `out`
+    /// in block order and `finish` each complete sum.
+    fn sum_blocks<T: PairSum>(
+        &self,
+        scratch: &mut Vec<T>,
+        out: &mut [T],
+        block: impl Fn(&Block, &mut [T]) + Sync,
+        finish: impl Fn(usize, &mut T) + Sync,
+    ) {
         assert_eq!(out.len(), self.n_fluid, "one sum per fluid particle");
         scratch.resize(self.buffer_len, T::zero());
         let mut buffers: Vec<&mut [T]> = Vec::with_capacity(self.blocks.len());
@@ -221,7 +285,7 @@ impl HalfList {
         buffers
             .par_iter_mut()
             .zip(&self.blocks)
-            .for_each(|(buf, b)| self.sum_block(b, buf, &term));
+            .for_each(|(buf, b)| block(b, buf));
         // Add the buffers into the output in block order, one output block per task.
         let buffers: Vec<&[T]> = buffers.into_iter().map(|b| &*b).collect();
         out.par_chunks_mut(self.block_size().max(1))
@@ -337,6 +401,45 @@ mod tests {
                 "vector at {i}"
             );
         }
+    }
+
+    /// The split sum over sorted rows, with a different term for wall partners, equals the
+    /// plain sum whose term tells the partners apart.
+    #[test]
+    fn split_sums_match_plain_sums() {
+        let domain = Domain::<2>::new(
+            Vector::<2>::zeros(),
+            Vector::<2>::new(60.0, 40.0),
+            [true, false],
+        );
+        let pts = jittered_lattice(60, 40);
+        let n_fluid = 60 * 36;
+        let cells = CellList::new(&pts, &domain, 2.9).unwrap();
+        let mut half = HalfList::from_cells(&cells, &pts, n_fluid);
+        let term = |i: usize, j: usize, wall: bool| {
+            let d = domain.min_image(pts[i] - pts[j]);
+            d * if wall { 3.0 } else { 1.0 + i as Real }
+        };
+        let mut plain = vec![Vector::<2>::zeros(); n_fluid];
+        half.sum(&mut Vec::new(), &mut plain, |i, j| {
+            Some(term(i, j, j >= n_fluid))
+        });
+        half.sort_rows();
+        assert!((0..n_fluid).all(|i| half.list.of(i).is_sorted()));
+        let mut split = vec![Vector::<2>::zeros(); n_fluid];
+        half.sum_split(
+            &mut Vec::new(),
+            &mut split,
+            |i, j, _| term(i, j, false),
+            |i, j, _| term(i, j, true),
+        );
+        for i in 0..n_fluid {
+            assert!(
+                (plain[i] - split[i]).norm() <= 1e-12 * plain[i].norm().max(1.0),
+                "at {i}"
+            );
+        }
+        assert!(split.iter().any(|v| v.norm() > 0.0));
     }
 
     #[test]

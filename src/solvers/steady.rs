@@ -133,7 +133,8 @@ impl<const D: usize> StokesSystem<D> {
             *x = old[o as usize];
         }
         let all = CellList::new(&positions, &domain, radius)?;
-        let pairs = HalfList::from_cells(&all, &positions, nf);
+        let mut pairs = HalfList::from_cells(&all, &positions, nf);
+        pairs.sort_rows();
         let kernels = PairKernels::new(&kernel);
         let pair_geometry = pair_geometry(&pairs, &positions, &domain, &kernels);
         let wall_neighbors = NeighborList::cross(&fluid_cells, &positions[nf..], None);
@@ -296,20 +297,27 @@ impl<const D: usize> StokesSystem<D> {
             self.viscous_coefficient,
             self.stabilisation_coefficient,
         );
-        let term = |i: usize, j: usize, k: usize| {
+        let fluid_pair = |i: usize, j: usize, k: usize| {
             let (g, visc) = geometry[k].get();
             let ((vi, pi), (vj, pj)) = (fields[i], fields[j]);
-            // Walls are at rest in the continuity equation; their extrapolated velocity
-            // enters the viscous term only.
-            let vj_continuity = if j < nf { vj } else { Vector::<D>::zeros() };
-            let momentum = -cp * (pi + pj) * g + cv * visc * (vi - vj);
             // The continuity row times `-c_p`, so the coupling blocks are each other's
             // transpose (exactly so away from walls) and the system is symmetric there.
-            Some(PairTerms {
-                continuity: -cp * (vi - vj_continuity).dot(&g),
-                momentum,
+            PairTerms {
+                continuity: -cp * (vi - vj).dot(&g),
+                momentum: -cp * (pi + pj) * g + cv * visc * (vi - vj),
                 stabilisation: Antisymmetric(-cs * visc * (pi - pj)),
-            })
+            }
+        };
+        // Walls are at rest in the continuity equation; their extrapolated velocity enters
+        // the viscous term only.
+        let wall_pair = |i: usize, j: usize, k: usize| {
+            let (g, visc) = geometry[k].get();
+            let ((vi, pi), (vj, pj)) = (fields[i], fields[j]);
+            PairTerms {
+                continuity: -cp * vi.dot(&g),
+                momentum: -cp * (pi + pj) * g + cv * visc * (vi - vj),
+                stabilisation: Antisymmetric(-cs * visc * (pi - pj)),
+            }
         };
         let g_body = if with_source {
             self.body_acceleration
@@ -317,7 +325,7 @@ impl<const D: usize> StokesSystem<D> {
             Vector::<D>::zeros()
         };
         self.pairs
-            .sum_slots(&mut self.scratch, &mut self.sums, term);
+            .sum_split(&mut self.scratch, &mut self.sums, fluid_pair, wall_pair);
         let (momentum_rows, rest) = out.split_at_mut(D * nf);
         let (continuity_rows, gauge_row) = rest.split_at_mut(nf);
         momentum_rows
