@@ -1,9 +1,10 @@
 //! `porekit flow` arguments. Every flag has a config-file key of the same name.
 
 use super::choices::{DensityMethodArg, DriveAxis, SolverArg};
-use super::{checkpoint_every, flags_over_config, fluid_help, positive, Origin, Renamed};
+use super::{
+    checkpoint_every, flags_over_config, fluid_help, positive, ConfigArgs, Origin, RunControl,
+};
 use crate::pipeline::flow::{FlowSettings, SteadySpec};
-use crate::pipeline::memory::parse_size;
 use crate::solvers::params::{DensityMethod, Sweeps};
 use crate::solvers::plan::{RunSpec, MAX_TRANSPORT_VELOCITY};
 use crate::solvers::FlowSolverKind;
@@ -110,20 +111,18 @@ pub struct FlowArgs {
     /// Lagrangian solver) [default: 300]
     #[arg(long, value_name = "SECONDS")]
     pub checkpoint_every: Option<f64>,
-    /// Replace the results of an earlier run in the output directory (porekit's own files
-    /// there only); without it such a directory is refused.
-    #[arg(long, conflicts_with = "resume")]
-    #[serde(default)]
-    pub force: bool,
-    /// Refuse a run estimated to need more memory than SIZE (bytes, or with K, M, G, T:
-    /// powers of 1024) before allocating it. Default: 80 % of the RAM.
-    #[arg(long, value_name = "SIZE")]
-    pub max_memory: Option<String>,
+    #[command(flatten)]
+    #[serde(skip)]
+    pub run: RunControl,
 }
 
-impl Renamed for FlowArgs {
+impl ConfigArgs for FlowArgs {
     fn move_renamed(&mut self, _: &Origin) -> anyhow::Result<()> {
         Ok(())
+    }
+
+    fn run_control(&mut self) -> Option<&mut RunControl> {
+        Some(&mut self.run)
     }
 }
 
@@ -220,8 +219,8 @@ impl FlowArgs {
             steady,
             vtk: a.vtk,
             resume: a.resume,
-            force: a.force,
-            max_memory: a.max_memory.as_deref().map(parse_size).transpose()?,
+            force: a.run.force,
+            max_memory: a.run.max_memory_bytes()?,
             checkpoint_every,
         })
     }

@@ -2,7 +2,7 @@
 //! (`--voxel-size` <-> `voxel-size = ...`); flags override the file.
 
 use super::choices::{ArrayAxesArg, AxisArg, DtypeArg, EndianArg, KernelArg, LateralArg};
-use super::{flags_over_config, rename, Origin, Renamed};
+use super::{flags_over_config, rename, ConfigArgs, Origin};
 use crate::io::image::{ArrayAxes, Endian, RawLayout};
 use crate::kernel::KernelKind;
 use crate::math::Axis;
@@ -165,7 +165,7 @@ mod vtk_key {
     }
 }
 
-impl Renamed for MeshArgs {
+impl ConfigArgs for MeshArgs {
     fn move_renamed(&mut self, origin: &Origin) -> anyhow::Result<()> {
         rename(
             origin,

@@ -106,10 +106,11 @@ pub struct RelpermCommand {
 /// states the default: a clap default would count as given and hide the config's value.
 /// Fields the config cannot set (`#[serde(skip)]`, such as `config` itself) come back at
 /// their default; the caller keeps its own. Old spellings of renamed flags and keys are moved
-/// onto the new names first, on each side, with a warning.
+/// onto the new names first, on each side, with a warning. The keys of the [`RunControl`]
+/// flags go to the arguments' run control, merged the same way.
 fn flags_over_config<T>(flags: &T, cfg: Option<&std::path::Path>) -> anyhow::Result<T>
 where
-    T: Clone + serde::Serialize + serde::de::DeserializeOwned + Renamed,
+    T: Clone + serde::Serialize + serde::de::DeserializeOwned + ConfigArgs,
 {
     use anyhow::Context;
     let mut flags = flags.clone();
@@ -117,12 +118,36 @@ where
     let Some(cfg) = cfg else {
         return Ok(flags);
     };
+    let in_file = || format!("config file {}", cfg.display());
     let text = std::fs::read_to_string(cfg)
         .with_context(|| format!("cannot read config file {}", cfg.display()))?;
-    let mut file: T =
-        toml::from_str(&text).with_context(|| format!("config file {}", cfg.display()))?;
+    let mut table = toml::de::DeTable::parse(&text).with_context(in_file)?;
+    let run_table = flags
+        .run_control()
+        .is_some()
+        .then(|| RunControl::take_keys(&mut table));
+    let mut file: T = from_table(table, &text).with_context(in_file)?;
     file.move_renamed(&Origin::Config(cfg))?;
-    merge(&flags, &file)
+    let mut merged = merge(&flags, &file)?;
+    if let (Some(run), Some(run_table)) = (flags.run_control(), run_table) {
+        let file_run: RunControl = from_table(run_table, &text).with_context(in_file)?;
+        let merged_run = merge(run, &file_run)?;
+        if let Some(slot) = merged.run_control() {
+            *slot = merged_run;
+        }
+    }
+    Ok(merged)
+}
+
+/// `T` from `table`, a part of the config file `text` (whose lines its errors quote).
+fn from_table<T: serde::de::DeserializeOwned>(
+    table: toml::Spanned<toml::de::DeTable<'_>>,
+    text: &str,
+) -> Result<T, toml::de::Error> {
+    T::deserialize(toml::de::Deserializer::from(table)).map_err(|mut e| {
+        e.set_input(Some(text));
+        e
+    })
 }
 
 /// Where a setting came from, for the deprecation warnings.
@@ -131,11 +156,59 @@ enum Origin<'a> {
     Config(&'a std::path::Path),
 }
 
-/// Arguments that still accept the old names of renamed flags (hidden fields that parse the
-/// old flag and config key).
-trait Renamed {
-    /// Move every old-name value onto its new name, warning on stderr for each.
+/// A subcommand's arguments as [`flags_over_config`] merges them with a config file.
+trait ConfigArgs {
+    /// Move every old-name value of a renamed flag (a hidden field that parses the old flag
+    /// and config key) onto its new name, warning on stderr for each.
     fn move_renamed(&mut self, origin: &Origin) -> anyhow::Result<()>;
+
+    /// The run-control flags among the arguments, if they have them.
+    fn run_control(&mut self) -> Option<&mut RunControl> {
+        None
+    }
+}
+
+/// The flags of a solver run that `flow` and `relperm` share, help text included: one
+/// definition flattened into both commands' arguments. Their config keys sit beside the
+/// command's own in the same file; [`flags_over_config`] hands them to this struct (a serde
+/// `flatten` would not work with `deny_unknown_fields`).
+#[derive(clap::Args, Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub struct RunControl {
+    /// Replace the results of an earlier run in the output directory (porekit's own files
+    /// there only); without it such a directory is refused.
+    #[arg(long, conflicts_with = "resume")]
+    #[serde(default)]
+    pub force: bool,
+    /// Refuse a run estimated to need more memory than SIZE (bytes, or with K, M, G, T:
+    /// powers of 1024) before allocating it. Default: 80 % of the RAM.
+    #[arg(long, value_name = "SIZE")]
+    pub max_memory: Option<String>,
+}
+
+impl RunControl {
+    /// `--max-memory` in bytes; `None` when not given.
+    fn max_memory_bytes(&self) -> anyhow::Result<Option<u64>> {
+        self.max_memory
+            .as_deref()
+            .map(crate::pipeline::memory::parse_size)
+            .transpose()
+    }
+
+    /// Move the entries of these flags' config keys out of `table` into a table of their own.
+    fn take_keys<'i>(
+        table: &mut toml::Spanned<toml::de::DeTable<'i>>,
+    ) -> toml::Spanned<toml::de::DeTable<'i>> {
+        use clap::Args;
+        let flags = Self::augment_args(clap::Command::new("run-control"));
+        let mut own = toml::de::DeTable::new();
+        for key in flags.get_arguments().filter_map(|a| a.get_long()) {
+            if let Some((k, v)) = table.get_mut().remove_entry(key) {
+                own.insert(k, v);
+            }
+        }
+        toml::Spanned::new(table.span(), own)
+    }
 }
 
 /// Move the value of the renamed flag `old` (config key without the dashes) onto `new`,

@@ -1,10 +1,12 @@
 //! `porekit relperm` arguments. Every flag has a config-file key of the same name.
 
 use super::choices::ProcessArg;
-use super::{checkpoint_every, flags_over_config, fluid_help, positive, rename, Origin, Renamed};
+use super::{
+    checkpoint_every, flags_over_config, fluid_help, positive, rename, ConfigArgs, Origin,
+    RunControl,
+};
 use crate::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use crate::physics::Fluid;
-use crate::pipeline::memory::parse_size;
 use crate::pipeline::relperm::{Process, RelpermSettings};
 use crate::units::Units;
 use anyhow::{bail, Context};
@@ -92,24 +94,22 @@ pub struct RelpermArgs {
     /// Wall seconds between checkpoints (0: at every sample) [default: 300]
     #[arg(long, value_name = "SECONDS")]
     pub checkpoint_every: Option<f64>,
-    /// Replace the results of an earlier run in the output directory (porekit's own files
-    /// there only); without it such a directory is refused.
-    #[arg(long, conflicts_with = "resume")]
-    #[serde(default)]
-    pub force: bool,
-    /// Refuse a run estimated to need more memory than SIZE (bytes, or with K, M, G, T:
-    /// powers of 1024) before allocating it. Default: 80 % of the RAM.
-    #[arg(long, value_name = "SIZE")]
-    pub max_memory: Option<String>,
+    #[command(flatten)]
+    #[serde(skip)]
+    pub run: RunControl,
 }
 
-impl Renamed for RelpermArgs {
+impl ConfigArgs for RelpermArgs {
     fn move_renamed(&mut self, origin: &Origin) -> anyhow::Result<()> {
         rename(
             origin,
             ("--sigma", &mut self.sigma),
             ("--interfacial-tension", &mut self.interfacial_tension),
         )
+    }
+
+    fn run_control(&mut self) -> Option<&mut RunControl> {
+        Some(&mut self.run)
     }
 }
 
@@ -227,8 +227,8 @@ impl RelpermArgs {
             frame_every,
             kr_log: a.kr_log,
             resume: a.resume,
-            force: a.force,
-            max_memory: a.max_memory.as_deref().map(parse_size).transpose()?,
+            force: a.run.force,
+            max_memory: a.run.max_memory_bytes()?,
             checkpoint_every: checkpoint_every(a.checkpoint_every)?,
         })
     }
