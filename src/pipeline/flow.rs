@@ -13,7 +13,7 @@ use crate::pipeline::figures::{
 use crate::pipeline::interrupt::{self, Interrupted, Signal};
 use crate::pipeline::memory;
 use crate::pipeline::outdir::{self, Claim, OutputDir};
-use crate::pipeline::progress::{Measure, RunProgress};
+use crate::pipeline::progress::{History, Measure, RunProgress};
 use crate::pipeline::resume::{self, RunIdentity, Schedule};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
@@ -535,23 +535,18 @@ fn run_axis<const D: usize>(
         .as_ref()
         .map_or(0.0, |r| resume::wall_before(&r.file));
     let wall_so_far = || before + start.elapsed().as_secs_f64();
-    let resume_point = match resumed {
-        Some(r) => {
-            solver
-                .restore(r.state)
-                .with_context(|| checkpoint_path.display().to_string())?;
-            Some(r.point)
-        }
-        None => None,
-    };
-    if let Some(flag) = interrupt::flag() {
-        solver.cancel_on(flag);
-    }
+    let resumed = resumed.map(|r| (r.state, r.point));
+    let resume_point = resume::start_from(&mut solver, resumed, &checkpoint_path)?;
     let mut last_good = Snapshot::of(&solver);
-    let mut progress = RunProgress::steps("", solver.steps, ctl.max_steps);
-    let mut history: Vec<Sample> = resume_point
-        .as_ref()
-        .map_or_else(Vec::new, |p| p.samples.clone());
+    let mut history = History::new(
+        resume_point
+            .as_ref()
+            .map_or_else(Vec::new, |p| p.samples.clone()),
+        RunProgress::steps("", solver.steps, ctl.max_steps),
+        ("dk/k", darcy_velocity_change),
+        ctl.window.samples,
+        ctl.tolerance,
+    );
     let mut schedule = Schedule::new(s.checkpoint_every);
     let mut checkpoint_error = None;
     let mut on_point = |sv: &FlowSolver<D>, point: PointRef<'_, Sample>| {
@@ -581,13 +576,7 @@ fn run_axis<const D: usize>(
         resume_point,
         |sv, smp| {
             last_good = Snapshot::of(sv);
-            history.push(smp.clone());
-            let measure = Measure {
-                name: "dk/k",
-                value: darcy_velocity_change(&history, ctl.window.samples),
-                tolerance: ctl.tolerance,
-            };
-            progress.update(smp.step, measure, || {
+            history.record(smp.step, smp, || {
                 format!(
                     "t = {:.4e} {}  U_D = {:.4e} {}  k = {:.4e} {}",
                     smp.time,
@@ -605,7 +594,7 @@ fn run_axis<const D: usize>(
         },
         &mut on_point,
     );
-    drop(progress);
+    let history = history.finish();
     if let Some(e) = checkpoint_error {
         return Err(e);
     }

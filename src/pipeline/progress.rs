@@ -59,6 +59,56 @@ impl fmt::Display for Measure {
     }
 }
 
+/// The samples of a time-stepping run with the run's progress: [`History::record`] adds a
+/// sample and shows the stop test on the samples so far.
+pub struct History<S> {
+    pub samples: Vec<S>,
+    progress: RunProgress,
+    /// The stop test's measure: its name and its value on the samples.
+    measure: (&'static str, fn(&[S], usize) -> Option<Real>),
+    /// Samples per window, as the measure takes them.
+    per_window: usize,
+    tolerance: Real,
+}
+
+impl<S: Clone> History<S> {
+    /// `samples` (those before a resume point, or none) shown on `progress`, with the stop
+    /// test `measure` of `per_window` samples a window against `tolerance`.
+    pub fn new(
+        samples: Vec<S>,
+        progress: RunProgress,
+        measure: (&'static str, fn(&[S], usize) -> Option<Real>),
+        per_window: usize,
+        tolerance: Real,
+    ) -> Self {
+        Self {
+            samples,
+            progress,
+            measure,
+            per_window,
+            tolerance,
+        }
+    }
+
+    /// Add `sample`, taken at step `step`, and show the stop test on the samples so far;
+    /// `detail` as in [`RunProgress::update`].
+    pub fn record(&mut self, step: usize, sample: &S, detail: impl FnOnce() -> String) {
+        self.samples.push(sample.clone());
+        let (name, change) = self.measure;
+        let measure = Measure {
+            name,
+            value: change(&self.samples, self.per_window),
+            tolerance: self.tolerance,
+        };
+        self.progress.update(step, measure, detail);
+    }
+
+    /// The samples, with the progress cleared.
+    pub fn finish(self) -> Vec<S> {
+        self.samples
+    }
+}
+
 /// What the bar's position counts.
 #[derive(Clone, Copy, Debug)]
 enum Scale {

@@ -21,7 +21,7 @@ use crate::pipeline::flow::SteadySpec;
 use crate::pipeline::interrupt::{self, Interrupted};
 use crate::pipeline::memory;
 use crate::pipeline::outdir::{self, Claim, OutputDir};
-use crate::pipeline::progress::{Measure, RunProgress};
+use crate::pipeline::progress::{History, Measure, RunProgress};
 use crate::pipeline::resume::{self, Resumed, RunIdentity, Schedule};
 use crate::pipeline::state::{self, flatten, Snapshot};
 use crate::pipeline::NumericsFailure;
@@ -44,7 +44,7 @@ use crate::solvers::steady::StokesSystem;
 use crate::solvers::FlowSolverKind;
 use crate::units::Units;
 use crate::{info, warn};
-use anyhow::{bail, Context};
+use anyhow::bail;
 use serde::Serialize;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
@@ -561,19 +561,18 @@ fn single_phase_permeability<const D: usize>(
     if let Some(flag) = interrupt::flag() {
         solver.cancel_on(flag);
     }
-    let mut progress = RunProgress::steps("single phase: ", 0, ctl.max_steps);
-    let mut history = Vec::new();
+    let mut history = History::new(
+        Vec::new(),
+        RunProgress::steps("single phase: ", 0, ctl.max_steps),
+        ("dk/k", darcy_velocity_change),
+        ctl.window.samples,
+        ctl.tolerance,
+    );
     let u = scene.units;
     let g = params.body_acceleration[section.axis];
     let outcome = solver
         .run_to_steady(&ctl, |_, smp| {
-            history.push(smp.clone());
-            let measure = Measure {
-                name: "dk/k",
-                value: darcy_velocity_change(&history, ctl.window.samples),
-                tolerance: ctl.tolerance,
-            };
-            progress.update(smp.step, measure, || {
+            history.record(smp.step, smp, || {
                 let k = darcy_permeability(params.viscosity, params.density, g, smp.darcy_velocity);
                 format!(
                     "t = {:.4e} {}  k = {k:.4e} {}",
@@ -585,7 +584,7 @@ fn single_phase_permeability<const D: usize>(
             keep_going()
         })
         .map_err(|e| NumericsFailure(format!("single-phase flow went unstable: {e}")))?;
-    drop(progress);
+    drop(history);
     if !outcome.converged {
         warn!("the single-phase reference run did not converge; kr are relative to its last flow rate");
     }
@@ -747,19 +746,9 @@ fn displacement<const D: usize>(
     let mut solver = FlowSolver::with_phases(scene, params, displacement_phases(scene))
         .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
     let resumed_from_step = resumed.as_ref().map(|r| r.state.steps);
-    let resume_point = match resumed {
-        Some(r) => {
-            solver
-                .restore(r.state)
-                .with_context(|| checkpoints.path.display().to_string())?;
-            Some(r.point)
-        }
-        None => None,
-    };
-    if let Some(flag) = interrupt::flag() {
-        solver.cancel_on(flag);
-    }
-    let mut history: Vec<TwoPhaseSample> = resume_point
+    let resumed = resumed.map(|r| (r.state, r.point));
+    let resume_point = resume::start_from(&mut solver, resumed, &checkpoints.path)?;
+    let history: Vec<TwoPhaseSample> = resume_point
         .as_ref()
         .map_or_else(Vec::new, |p| p.samples.clone());
     // The frames of the samples before the resume point, which the run before wrote.
@@ -783,7 +772,13 @@ fn displacement<const D: usize>(
         VtuSeries::continuing(&s.output, entries)
     });
     let mut last_good = Snapshot::of(&solver);
-    let mut progress = RunProgress::steps("", solver.steps, ctl.max_steps);
+    let mut history = History::new(
+        history,
+        RunProgress::steps("", solver.steps, ctl.max_steps),
+        ("dS", saturation_change),
+        ctl.window.samples,
+        ctl.tolerance,
+    );
     let mut schedule = Schedule::new(s.checkpoint_every);
     let extra = resume::Extra::default();
     let mut checkpoint_error = None;
@@ -794,22 +789,16 @@ fn displacement<const D: usize>(
         resume_point,
         |sv, smp| {
             last_good = Snapshot::of(sv);
-            if history.len().is_multiple_of(s.frame_every) {
+            if history.samples.len().is_multiple_of(s.frame_every) {
                 add_frame(&mut frames, sv);
             }
-            history.push(smp.clone());
-            let measure = Measure {
-                name: "dS",
-                value: saturation_change(&history, ctl.window.samples),
-                tolerance: ctl.tolerance,
-            };
-            progress.update(smp.step, measure, || progress_values(smp, "S_invading", u));
+            history.record(smp.step, smp, || progress_values(smp, "S_invading", u));
             keep_going()
         },
         &mut on_point,
     );
     drop(on_point);
-    drop(progress);
+    let history = history.finish();
     if let Some(e) = checkpoint_error {
         return Err(e);
     }
@@ -1065,18 +1054,7 @@ fn steady_state<const D: usize>(
         let phases = wetting_first_phases(scene, sw);
         let mut solver = FlowSolver::with_phases(scene, params.clone(), phases)
             .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
-        let resume_point = match resume_at.take() {
-            Some((state, point)) => {
-                solver
-                    .restore(state)
-                    .with_context(|| checkpoints.path.display().to_string())?;
-                Some(point)
-            }
-            None => None,
-        };
-        if let Some(flag) = interrupt::flag() {
-            solver.cancel_on(flag);
-        }
+        let resume_point = resume::start_from(&mut solver, resume_at.take(), &checkpoints.path)?;
         let mut last_good = Snapshot::of(&solver);
         let extra = resume::Extra {
             attrs: vec![("point_index", AttrValue::U64(index as u64))],
@@ -1084,13 +1062,18 @@ fn steady_state<const D: usize>(
         };
         let mut checkpoint_error = None;
         let mut on_point = checkpoints.writer::<D>(&mut schedule, &extra, &mut checkpoint_error);
-        let mut point_history: Vec<TwoPhaseSample> = resume_point
-            .as_ref()
-            .map_or_else(Vec::new, |p| p.samples.clone());
-        let mut progress = RunProgress::steps(
-            format!("S_w = {sw} ({}/{}): ", index + 1, s.saturations.len()),
-            solver.steps,
-            ctl.max_steps,
+        let mut point_history = History::new(
+            resume_point
+                .as_ref()
+                .map_or_else(Vec::new, |p| p.samples.clone()),
+            RunProgress::steps(
+                format!("S_w = {sw} ({}/{}): ", index + 1, s.saturations.len()),
+                solver.steps,
+                ctl.max_steps,
+            ),
+            ("dq/q", flux_change),
+            ctl.window.samples,
+            ctl.tolerance,
         );
         let run = run_steady_state_from(
             &mut solver,
@@ -1098,21 +1081,13 @@ fn steady_state<const D: usize>(
             resume_point,
             |sv, smp| {
                 last_good = Snapshot::of(sv);
-                point_history.push(smp.clone());
-                let measure = Measure {
-                    name: "dq/q",
-                    value: flux_change(&point_history, ctl.window.samples),
-                    tolerance: ctl.tolerance,
-                };
-                progress.update(smp.step, measure, || {
-                    progress_values(smp, "S_w", scene.units)
-                });
+                point_history.record(smp.step, smp, || progress_values(smp, "S_w", scene.units));
                 keep_going()
             },
             &mut on_point,
         );
         drop(on_point);
-        drop(progress);
+        drop(point_history);
         if let Some(e) = checkpoint_error {
             return Err(e);
         }

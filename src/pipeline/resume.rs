@@ -18,8 +18,8 @@ use crate::io::AttrValue;
 use crate::math::{axis_name, Real, Vector};
 use crate::pipeline::describe::sha256_file;
 use crate::pipeline::interrupt;
-use crate::solvers::integrator::SolverState;
-use crate::solvers::model::ModelState;
+use crate::solvers::integrator::{FlowSolver, SolverState};
+use crate::solvers::model::{Model, ModelState};
 use crate::solvers::sampler::{PointRef, ResumePoint, Row};
 use anyhow::{bail, Context};
 use std::cell::OnceCell;
@@ -236,6 +236,29 @@ pub struct Resumed<const D: usize, S> {
     pub state: SolverState<D>,
     pub point: ResumePoint<S>,
     pub file: LoadedCheckpoint,
+}
+
+/// `solver` set up for its run: restored to the state of `resumed` when there is one (a
+/// mismatch names the `checkpoint` file), and stopped by a stop signal. The point the
+/// sampler goes on from, `None` for a fresh start.
+pub fn start_from<const D: usize, M: Model<D>, S>(
+    solver: &mut FlowSolver<D, M>,
+    resumed: Option<(SolverState<D>, ResumePoint<S>)>,
+    checkpoint: &Path,
+) -> anyhow::Result<Option<ResumePoint<S>>> {
+    let point = match resumed {
+        Some((state, point)) => {
+            solver
+                .restore(state)
+                .with_context(|| checkpoint.display().to_string())?;
+            Some(point)
+        }
+        None => None,
+    };
+    if let Some(flag) = interrupt::flag() {
+        solver.cancel_on(flag);
+    }
+    Ok(point)
 }
 
 /// The checkpoint at `path` for the run `id`, checked against it and taken up; `Ok(None)`
