@@ -6,8 +6,7 @@ use crate::solvers::integrator::{FlowSolver, Instability};
 use crate::solvers::model::SinglePhase;
 use crate::solvers::plan::SteadyControl;
 use crate::solvers::sampler::{
-    run_windowed, run_windowed_from, window_mean, OnResumePoint, Protocol, ResumePoint, Row,
-    Sampled,
+    run_windowed_from, window_mean, OnResumePoint, Protocol, ResumePoint, Row, Sampled,
 };
 use std::ops::ControlFlow;
 
@@ -104,11 +103,7 @@ impl<const D: usize> FlowSolver<D> {
         ctl: &SteadyControl,
         on_sample: impl FnMut(&Self, &Sample) -> ControlFlow<()>,
     ) -> Result<Sampled<Sample>, Instability> {
-        let mut protocol = DarcyVelocity {
-            axis: ctl.axis,
-            tolerance: ctl.tolerance,
-        };
-        run_windowed(self, &mut protocol, ctl.window, ctl.max_steps, on_sample)
+        self.run_to_steady_from(ctl, None, on_sample, &mut |_, _| ControlFlow::Continue(()))
     }
 
     /// [`FlowSolver::run_to_steady`] from `resume` (the solver restored to its state), with

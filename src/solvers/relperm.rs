@@ -211,19 +211,9 @@ pub fn saturation_change(samples: &[TwoPhaseSample], per_window: usize) -> Optio
 
 /// Unsteady displacement from the inlet buffer until the section saturation changes less than
 /// `ctl.tolerance` over a window (after at least one window), or `ctl.max_steps`.
-/// `on_sample` sees every sample (progress, snapshots, VTK frames).
-pub fn run_displacement<const D: usize>(
-    s: &mut TwoPhaseSolver<D>,
-    ctl: &TwoPhaseControl,
-    on_sample: impl FnMut(&TwoPhaseSolver<D>, &TwoPhaseSample) -> ControlFlow<()>,
-) -> Result<DisplacementOutcome, Instability> {
-    run_displacement_from(s, ctl, None, on_sample, &mut |_, _| {
-        ControlFlow::Continue(())
-    })
-}
-
-/// [`run_displacement`] from `resume` (the solver restored to its state), with every point
-/// it could be resumed from shown to `on_point`.
+/// `on_sample` sees every sample (progress, snapshots, VTK frames). The run starts from
+/// `resume` when given (the solver restored to its state) and shows every point it could be
+/// resumed from to `on_point`.
 pub fn run_displacement_from<const D: usize>(
     s: &mut TwoPhaseSolver<D>,
     ctl: &TwoPhaseControl,

@@ -120,27 +120,8 @@ pub struct Sampled<S> {
 /// Run `s` under `protocol`, a sample every `window.interval()`, until the samples are steady
 /// or `max_steps` steps in all; no steps after the stop. `on_sample` sees each sample after
 /// the stability check (for progress and snapshots of the last good state) and may break to
-/// end the run there.
-pub fn run_windowed<const D: usize, M: Model<D>, P: Protocol<D, M>>(
-    s: &mut FlowSolver<D, M>,
-    protocol: &mut P,
-    window: Window,
-    max_steps: usize,
-    on_sample: impl FnMut(&FlowSolver<D, M>, &P::Sample) -> ControlFlow<()>,
-) -> Result<Sampled<P::Sample>, Instability> {
-    run_windowed_from(
-        s,
-        protocol,
-        window,
-        max_steps,
-        None,
-        on_sample,
-        &mut |_, _| ControlFlow::Continue(()),
-    )
-}
-
-/// [`run_windowed`] that starts from `resume` when given (the solver restored to the state
-/// of that point; no initial sample then) and shows every resume point to `on_point`.
+/// end the run there. The run starts from `resume` when given (the solver restored to the
+/// state of that point; no initial sample then) and shows every resume point to `on_point`.
 pub fn run_windowed_from<const D: usize, M: Model<D>, P: Protocol<D, M>>(
     s: &mut FlowSolver<D, M>,
     protocol: &mut P,
