@@ -397,12 +397,10 @@ impl<const D: usize> MomentumSweep<'_, D> {
     /// Fill `out` with the accelerations (and, for the one-sweep step, the continuity rates).
     pub fn fill<M: Materials>(self, out: SweepOut<'_, D>, f: &Fields<'_, D>, materials: &M) {
         match out {
-            SweepOut::Accelerations(accel, scratch) => {
-                self.accelerations(accel, scratch, f, materials)
-            }
+            SweepOut::Accelerations(accel, scratch) => self.sweep(accel, scratch, f, materials),
             SweepOut::WithContinuity(rates, scratch) => {
                 rates.resize(self.neighbors.n_fluid(), (0.0, Vector::<D>::zeros()));
-                self.continuity_and_accelerations(rates, scratch, f, materials)
+                self.sweep(rates, scratch, f, materials)
             }
             SweepOut::Transport(rates, scratch, t) => {
                 rates.resize(self.neighbors.n_fluid(), PairSum::zero());
@@ -415,7 +413,7 @@ impl<const D: usize> MomentumSweep<'_, D> {
         }
     }
 
-    /// [`MomentumSweep::accelerations`] with the transport-velocity terms: `out[i] =
+    /// [`MomentumSweep::sweep`] with the transport-velocity terms: `out[i] =
     /// ((dn_i/dt, a_i), a_b,i)`, the continuity rate only with `CONTINUITY`, else 0.
     pub fn with_transport<const CONTINUITY: bool, M: Materials>(
         self,
@@ -448,33 +446,14 @@ impl<const D: usize> MomentumSweep<'_, D> {
         self.neighbors.sum_then(scratch, out, term, finish);
     }
 
-    /// Acceleration of each fluid particle `0..accel.len()` (m/s^2).
-    pub fn accelerations<M: Materials>(
+    /// Acceleration of each fluid particle `0..out.len()` (m/s^2); with `R = (Real,
+    /// Vector<D>)` also the continuity rate `dn_i/dt` (`physics::density::continuity_rate`)
+    /// in the same sweep over the pairs, both from the same fields: `out[i] = (dn_i/dt, a_i)`.
+    /// The one-sweep step uses that (`solvers::integrator`).
+    fn sweep<R: SweepRates<D>, M: Materials>(
         self,
-        accel: &mut [Vector<D>],
-        scratch: &mut Vec<Vector<D>>,
-        f: &Fields<'_, D>,
-        materials: &M,
-    ) {
-        let (kernels, domain) = (self.kernels, self.domain);
-        let pt = PairTerm::new(f, materials, kernels, self.laplacian_factor);
-        let term = |i: usize, j: usize| {
-            let d = domain.min_image(f.positions[i] - f.positions[j]);
-            let r2 = d.norm_squared();
-            Some(pt.force(i, j, d, r2, kernels.at(r2)))
-        };
-        let (far, g) = (self.far_sums, self.body_acceleration);
-        let finish = |i: usize, a: &mut Vector<D>| *a = pt.acceleration(i, *a, far, g);
-        self.neighbors.sum_then(scratch, accel, term, finish)
-    }
-
-    /// [`MomentumSweep::accelerations`] and the continuity rate `dn_i/dt`
-    /// (`physics::density::continuity_rate`) in one sweep over the pairs, both from the same
-    /// fields: `out[i] = (dn_i/dt, a_i)`. The one-sweep step uses it (`solvers::integrator`).
-    pub fn continuity_and_accelerations<M: Materials>(
-        self,
-        out: &mut [(Real, Vector<D>)],
-        scratch: &mut Vec<(Real, Vector<D>)>,
+        out: &mut [R],
+        scratch: &mut Vec<R>,
         f: &Fields<'_, D>,
         materials: &M,
     ) {
@@ -485,11 +464,55 @@ impl<const D: usize> MomentumSweep<'_, D> {
             let d = domain.min_image(f.positions[i] - f.positions[j]);
             let r2 = d.norm_squared();
             let k = kernels.at(r2);
-            let rate = continuity_term(i, j, fluid_velocity, d, k[0]);
-            Some((rate, pt.force(i, j, d, r2, k)))
+            let rate = if R::CONTINUITY {
+                continuity_term(i, j, fluid_velocity, d, k[0])
+            } else {
+                0.0
+            };
+            Some(R::of(rate, pt.force(i, j, d, r2, k)))
         };
         let (far, g) = (self.far_sums, self.body_acceleration);
-        let finish = |i: usize, (_, a): &mut (Real, Vector<D>)| *a = pt.acceleration(i, *a, far, g);
+        let finish = |i: usize, r: &mut R| {
+            let a = r.acceleration();
+            *a = pt.acceleration(i, *a, far, g);
+        };
         self.neighbors.sum_then(scratch, out, term, finish);
+    }
+}
+
+/// What [`MomentumSweep::sweep`] sums for each fluid particle: its acceleration alone
+/// (`Vector<D>`), or the continuity rate and the acceleration (`(Real, Vector<D>)`). The
+/// choice is a type, so each compiled sweep does only its own work.
+trait SweepRates<const D: usize>: PairSum {
+    /// Whether the sum holds the continuity rate.
+    const CONTINUITY: bool;
+    /// A pair's term from its continuity rate (0 without [`SweepRates::CONTINUITY`]) and
+    /// its force.
+    fn of(rate: Real, force: Vector<D>) -> Self;
+    /// The acceleration part of a sum.
+    fn acceleration(&mut self) -> &mut Vector<D>;
+}
+
+impl<const D: usize> SweepRates<D> for Vector<D> {
+    const CONTINUITY: bool = false;
+    #[inline(always)]
+    fn of(_: Real, force: Vector<D>) -> Self {
+        force
+    }
+    #[inline(always)]
+    fn acceleration(&mut self) -> &mut Vector<D> {
+        self
+    }
+}
+
+impl<const D: usize> SweepRates<D> for (Real, Vector<D>) {
+    const CONTINUITY: bool = true;
+    #[inline(always)]
+    fn of(rate: Real, force: Vector<D>) -> Self {
+        (rate, force)
+    }
+    #[inline(always)]
+    fn acceleration(&mut self) -> &mut Vector<D> {
+        &mut self.1
     }
 }
