@@ -646,6 +646,33 @@ mod tests {
         );
     }
 
+    /// The run-control keys (`force`, `max-memory`) in a flow or relperm config file set their
+    /// flags, a flag overrides its key, and an unknown key beside them is still refused.
+    #[test]
+    fn run_control_keys_in_the_config_file() {
+        let (_dir, cfg) = config("force = true\nmax-memory = \"2K\"\ntolerance = 0.5\n");
+        let f = flow(&["--config", &cfg]).unwrap();
+        assert_eq!(
+            (f.force, f.max_memory, f.spec.tolerance),
+            (true, Some(2048), 0.5)
+        );
+        let r = relperm(&["--config", &cfg]).unwrap();
+        assert_eq!(
+            (r.force, r.max_memory, r.tolerance),
+            (true, Some(2048), 0.5)
+        );
+        let f = flow(&["--config", &cfg, "--max-memory", "1K"]).unwrap();
+        assert_eq!((f.force, f.max_memory), (true, Some(1024)));
+        let f = flow(&[]).unwrap();
+        assert_eq!((f.force, f.max_memory), (false, None));
+        let (_dir, bad) = config("max-memory = \"1K\"\nbogus = 1\n");
+        let e = format!("{:#}", flow(&["--config", &bad]).unwrap_err());
+        assert!(e.contains("run.toml") && e.contains("bogus"), "{e}");
+        let (_dir, bad) = config("force = 3\n");
+        let e = format!("{:#}", relperm(&["--config", &bad]).unwrap_err());
+        assert!(e.contains("run.toml") && e.contains("line 1"), "{e}");
+    }
+
     #[test]
     fn config_overrides_defaults_and_flags_override_config() {
         use crate::kernel::KernelKind;
