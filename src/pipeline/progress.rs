@@ -59,13 +59,17 @@ impl fmt::Display for Measure {
     }
 }
 
+/// A run's stop test as [`History`] shows it: the measure's name (`dk/k`, `dS`, `dq/q`) and
+/// its value on the samples with the given number of samples a window (`None` before the
+/// test has the samples it needs).
+pub type StopMeasure<S> = (&'static str, fn(&[S], usize) -> Option<Real>);
+
 /// The samples of a time-stepping run with the run's progress: [`History::record`] adds a
 /// sample and shows the stop test on the samples so far.
 pub struct History<S> {
     pub samples: Vec<S>,
     progress: RunProgress,
-    /// The stop test's measure: its name and its value on the samples.
-    measure: (&'static str, fn(&[S], usize) -> Option<Real>),
+    measure: StopMeasure<S>,
     /// Samples per window, as the measure takes them.
     per_window: usize,
     tolerance: Real,
@@ -77,7 +81,7 @@ impl<S: Clone> History<S> {
     pub fn new(
         samples: Vec<S>,
         progress: RunProgress,
-        measure: (&'static str, fn(&[S], usize) -> Option<Real>),
+        measure: StopMeasure<S>,
         per_window: usize,
         tolerance: Real,
     ) -> Self {
