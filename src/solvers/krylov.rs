@@ -511,6 +511,37 @@ mod tests {
         })
     }
 
+    /// The last restart point a cut solve showed: its iteration, iterate and search directions.
+    type Kept = (usize, Vec<Real>, Vec<Direction>);
+
+    /// A solve of `b` from zero stopped once it has made `cut_at` iterations: its outcome, the
+    /// iterate it stopped on, and the last restart point it showed. `check` sees the restart
+    /// point of every iteration (`None` where there is none) with the iteration count.
+    fn solve_cut_at(
+        op: &mut impl LinearOperator,
+        b: &[Real],
+        method: Method,
+        stop: Stop,
+        observable: Option<&[Real]>,
+        cut_at: usize,
+        mut check: impl FnMut(Option<&RestartPoint<'_>>, usize),
+    ) -> (Outcome, Vec<Real>, Option<Kept>) {
+        let mut x = vec![0.0; b.len()];
+        let mut kept = None;
+        let cut = solve(op, b, &mut x, method, stop, observable, Vec::new(), |it| {
+            check(it.restart_point.as_ref(), it.iterations);
+            if let Some(point) = it.restart_point {
+                kept = Some((it.iterations, point.x.to_vec(), point.directions.to_vec()));
+            }
+            if it.iterations >= cut_at {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        });
+        (cut, x, kept)
+    }
+
     /// Largest `|a_i - b_i|`.
     fn max_difference(a: &[Real], b: &[Real]) -> Real {
         a.iter()
@@ -633,35 +664,19 @@ mod tests {
             let full = solve_through(&mut op, &b, &mut whole, method, stop, Some(&l), Vec::new());
             assert!(full.converged && full.iterations > 45, "{full:?}");
             // Interrupt at iteration 45, keeping the last restart point (iteration 40).
-            let mut saved: Option<(usize, Vec<Real>, Vec<Direction>)> = None;
-            let mut x = vec![0.0; n];
-            let cut = solve(
-                &mut op,
-                &b,
-                &mut x,
-                method,
-                stop,
-                Some(&l),
-                Vec::new(),
-                |it| {
-                    if let Some(point) = it.restart_point {
-                        assert!(point.exact);
-                        assert_eq!(point.directions.len(), augment.min(it.iterations / 10));
-                        saved = Some((it.iterations, point.x.to_vec(), point.directions.to_vec()));
-                    }
-                    if it.iterations >= 45 {
-                        ControlFlow::Break(())
-                    } else {
-                        ControlFlow::Continue(())
-                    }
-                },
-            );
+            let check = |point: Option<&RestartPoint<'_>>, iterations: usize| {
+                if let Some(point) = point {
+                    assert!(point.exact);
+                    assert_eq!(point.directions.len(), augment.min(iterations / 10));
+                }
+            };
+            let (cut, _, kept) = solve_cut_at(&mut op, &b, method, stop, Some(&l), 45, check);
             assert!(
                 cut.interrupted && !cut.converged && cut.iterations == 45,
                 "{cut:?}"
             );
             let (done, mut resumed, directions) =
-                saved.expect("a restart point before the interrupt");
+                kept.expect("a restart point before the interrupt");
             assert_eq!(done, 40);
             let stop = Stop { done, ..stop };
             let rest = solve_through(
@@ -721,31 +736,13 @@ mod tests {
             None,
             Vec::new(),
         );
-        let mut x = vec![0.0; n];
-        let mut saved = None;
-        let cut = solve(
-            &mut op,
-            &b,
-            &mut x,
-            Method::Bicgstab,
-            stop,
-            None,
-            Vec::new(),
-            |it| {
-                let point = it
-                    .restart_point
-                    .expect("every BiCGSTAB iterate is resumable");
-                assert!(!point.exact);
-                saved = Some((it.iterations, point.x.to_vec()));
-                if it.iterations >= 6 {
-                    ControlFlow::Break(())
-                } else {
-                    ControlFlow::Continue(())
-                }
-            },
-        );
+        let check = |point: Option<&RestartPoint<'_>>, _| {
+            let point = point.expect("every BiCGSTAB iterate is resumable");
+            assert!(!point.exact);
+        };
+        let (cut, x, kept) = solve_cut_at(&mut op, &b, Method::Bicgstab, stop, None, 6, check);
         assert!(cut.interrupted && cut.iterations == 6, "{cut:?}");
-        let (done, mut resumed) = saved.unwrap();
+        let (done, mut resumed, _) = kept.unwrap();
         assert_eq!(resumed, x, "the saved point is the iterate returned");
         let rest = solve_through(
             &mut op,
