@@ -9,18 +9,26 @@ use porekit::kernel::KernelKind;
 use porekit::math::Real;
 use porekit::physics::pairforce::DEFAULT_PAIR_CUTOFF;
 use porekit::physics::Fluid;
+use porekit::scene::Scene;
 use porekit::solvers::integrator::{FlowSolver, TwoPhaseSolver};
 use porekit::solvers::plan::{plan_run, plan_two_phase, RunSpec, TwoPhaseSpec};
 use porekit::solvers::relperm::{run_steady_state, wetting_first_phases, TwoPhaseControl};
 use porekit::solvers::sampler::Window;
 
-/// Stratified two-phase slit: wetting films of saturation `sw` on both walls of a slit, non-wetting core, viscosity
-/// ratio `m`; equal densities and drive. Returns (kr_w, kr_nw).
-fn stratified(sw: Real, m: Real) -> (Real, Real) {
-    let b = 40.0;
-    let scene = common::two_phase_slit_2d(b, 1.0, 12.0, KernelKind::WendlandC2, 1.3);
-    let g = 1e-3;
-    // Single-phase permeability of the same scene at the same drive.
+/// Aperture of the stratified cases' slit.
+const STRATIFIED_APERTURE: Real = 40.0;
+
+/// Body acceleration of the stratified cases, single- and two-phase.
+const STRATIFIED_DRIVE: Real = 1e-3;
+
+/// The stratified cases' slit, periodic length 12.
+fn stratified_scene() -> Scene<2> {
+    common::two_phase_slit_2d(STRATIFIED_APERTURE, 1.0, 12.0, KernelKind::WendlandC2, 1.3)
+}
+
+/// Single-phase permeability of the stratified cases' slit at their drive, run to steady.
+fn stratified_single_phase_k(scene: &Scene<2>) -> Real {
+    let g = STRATIFIED_DRIVE;
     let single = RunSpec {
         density: 1.0,
         viscosity: 1.0,
@@ -28,17 +36,24 @@ fn stratified(sw: Real, m: Real) -> (Real, Real) {
         tolerance: 1e-5,
         ..RunSpec::default()
     };
-    let (params, ctl) = plan_run(&scene, &single, 0);
-    let mut s = FlowSolver::new(&scene, params).unwrap();
+    let (params, ctl) = plan_run(scene, &single, 0);
+    let mut s = FlowSolver::new(scene, params).unwrap();
     assert!(
         s.run_to_steady(&ctl, |_, _| std::ops::ControlFlow::Continue(()))
             .unwrap()
             .converged
     );
-    let section = Section::of(&scene);
     let nf = s.n_fluid;
-    let flux = section.flux(&s.positions[..nf], &s.velocity[..nf], s.spacing.powi(2));
-    let k = darcy_permeability(1.0, 1.0, g, flux);
+    let flux = Section::of(scene).flux(&s.positions[..nf], &s.velocity[..nf], s.spacing.powi(2));
+    darcy_permeability(1.0, 1.0, g, flux)
+}
+
+/// Stratified two-phase slit: wetting films of saturation `sw` on both walls of the slit
+/// `scene` of single-phase permeability `k`, non-wetting core, viscosity ratio `m`; equal
+/// densities and drive. Returns (kr_w, kr_nw).
+fn stratified(scene: &Scene<2>, k: Real, sw: Real, m: Real) -> (Real, Real) {
+    let (b, g) = (STRATIFIED_APERTURE, STRATIFIED_DRIVE);
+    let section = Section::of(scene);
     let fluids = [
         Fluid {
             density: 1.0,
@@ -59,8 +74,8 @@ fn stratified(sw: Real, m: Real) -> (Real, Real) {
         tolerance: 1e-5,
         max_steps: 200_000,
     };
-    let params = plan_two_phase(&scene, &spec, k, scene.porosity);
-    let mut s = FlowSolver::with_phases(&scene, params, wetting_first_phases(&scene, sw)).unwrap();
+    let params = plan_two_phase(scene, &spec, k, scene.porosity);
+    let mut s = FlowSolver::with_phases(scene, params, wetting_first_phases(scene, sw)).unwrap();
     let window = Window::of_length(0.1 * b * b / (m.max(1.0)));
     let ctl = TwoPhaseControl {
         section,
@@ -82,10 +97,13 @@ fn stratified(sw: Real, m: Real) -> (Real, Real) {
 #[test]
 #[ignore = "validation"]
 fn stratified_slit_relative_permeability() {
+    // One single-phase reference for the six cases: they share the scene and the drive.
+    let scene = stratified_scene();
+    let k = stratified_single_phase_k(&scene);
     let mut worst: Real = 0.0;
     for m in [1.0, 2.0] {
         for sw in [0.3, 0.5, 0.7] {
-            let (krw, krnw) = stratified(sw, m);
+            let (krw, krnw) = stratified(&scene, k, sw, m);
             let snw = 1.0 - sw;
             let want_w = sw * sw * (3.0 - sw) / 2.0;
             let want_nw = snw * snw * snw + 1.5 * m * snw * (1.0 - snw * snw);
