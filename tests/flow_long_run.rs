@@ -67,7 +67,17 @@ fn plateau_and_end(scene: &Scene<2>, spec: &RunSpec) -> (f64, f64) {
 fn cylinder_array_stays_on_its_plateau_over_60000_steps() {
     let dir = tempfile::tempdir().unwrap();
     let scene = cylinder_cell(dir.path());
-    let (plateau, end) = plateau_and_end(&scene, &RunSpec::default());
+    let old = RunSpec {
+        transport_velocity: 0.0,
+        ..RunSpec::default()
+    };
+    // The two runs are independent; side by side they keep both cores busy, which one run
+    // of a thousand particles does not.
+    let ((plateau, end), (old_plateau, old_end)) = std::thread::scope(|scope| {
+        let new = scope.spawn(|| plateau_and_end(&scene, &RunSpec::default()));
+        let old = scope.spawn(|| plateau_and_end(&scene, &old));
+        (new.join().unwrap(), old.join().unwrap())
+    });
     let drift = end / plateau - 1.0;
     let error = end / K_REF - 1.0;
     eprintln!(
@@ -75,11 +85,6 @@ fn cylinder_array_stays_on_its_plateau_over_60000_steps() {
         100.0 * drift,
         100.0 * error
     );
-    let old = RunSpec {
-        transport_velocity: 0.0,
-        ..RunSpec::default()
-    };
-    let (old_plateau, old_end) = plateau_and_end(&scene, &old);
     let old_drift = old_end / old_plateau - 1.0;
     eprintln!(
         "without it: k/L^2 {old_plateau:.5e} at step {PLATEAU}, {old_end:.5e} at step {STEPS}: drift {:+.2} %",
