@@ -89,12 +89,16 @@ fn laplace_slope(radii: &[Real], jumps: &[Real]) -> Real {
     slope
 }
 
-/// sigma from droplets of `radii`: the slope of `dp` against `1/R` is `(D - 1) sigma`.
+/// sigma from droplets of `radii`: the slope of `dp` against `1/R` is `(D - 1) sigma`. The
+/// droplets are independent runs, side by side.
 fn laplace_sigma<const D: usize>(radii: &[Real], margin: Real, t_end: Real, ratio: Real) -> Real {
-    let jumps: Vec<Real> = radii
-        .iter()
-        .map(|&r| droplet_pressure_jump::<D>(r, margin, t_end, ratio))
-        .collect();
+    let jumps: Vec<Real> = std::thread::scope(|scope| {
+        let runs: Vec<_> = radii
+            .iter()
+            .map(|&r| scope.spawn(move || droplet_pressure_jump::<D>(r, margin, t_end, ratio)))
+            .collect();
+        runs.into_iter().map(|run| run.join().unwrap()).collect()
+    });
     eprintln!("pressure jumps {jumps:?} at R {radii:?}");
     laplace_slope(radii, &jumps) / (D - 1) as Real
 }
