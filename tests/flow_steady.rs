@@ -292,13 +292,18 @@ fn steady_and_a_long_lagrangian_run_agree_on_a_sphere_array() {
     let support = scene.kernel.support_factor() * scene.smoothing_length;
     porekit::seeding::drop_solid_beyond(&mut scene, support).unwrap();
     let steps = 24_000;
-    let (lagrangian, steady) = after_long_run(&scene, &RunSpec::default(), steps);
-    let diff = lagrangian / steady - 1.0;
     let old = RunSpec {
         transport_velocity: 0.0,
         ..RunSpec::default()
     };
-    let (old_lagrangian, old_steady) = after_long_run(&scene, &old, steps);
+    // The two runs are independent; side by side they keep both cores busy, which one run
+    // on this small cell does not.
+    let ((lagrangian, steady), (old_lagrangian, old_steady)) = std::thread::scope(|scope| {
+        let new = scope.spawn(|| after_long_run(&scene, &RunSpec::default(), steps));
+        let old = scope.spawn(|| after_long_run(&scene, &old, steps));
+        (new.join().unwrap(), old.join().unwrap())
+    });
+    let diff = lagrangian / steady - 1.0;
     let old_diff = old_lagrangian / old_steady - 1.0;
     eprintln!(
         "sphere cell after {steps} steps: Lagrangian {lagrangian:.5e}, steady on its particles {steady:.5e}: {:+.2} %; without the transport velocity {:+.2} %",
