@@ -36,7 +36,8 @@ fn two_phase_params<const D: usize>(sigma: Real, theta: Real, c: Real) -> TwoPha
 
 /// Mean EOS pressure inside (r < R - 5) and outside (r > R + 5) a droplet of phase 0 of
 /// radius `r_drop` at the centre of a periodic box `2 R + margin` wide, averaged over the
-/// second half of `t_end`.
+/// second half of `t_end`: 50 samples, each at the first step past its time (steps of the
+/// stable length; clipping one to land on each sample time would add a step in ten in 3D).
 fn droplet_pressure_jump<const D: usize>(
     r_drop: Real,
     margin: Real,
@@ -55,7 +56,10 @@ fn droplet_pressure_jump<const D: usize>(
     let (mut sum, mut count) = (0.0, 0);
     let samples = 100;
     for k in 1..=samples {
-        s.advance_to(t_end * k as Real / samples as Real).unwrap();
+        while s.time < t_end * k as Real / samples as Real {
+            let dt = s.stable_dt();
+            s.step(dt).unwrap();
+        }
         s.check().unwrap();
         if k > samples / 2 {
             let (mut pin, mut nin, mut pout, mut nout) = (0.0, 0, 0.0, 0);
