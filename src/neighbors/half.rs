@@ -354,17 +354,22 @@ mod tests {
         pts
     }
 
-    /// Pair sums over the half list equal direct sums over the full list, for symmetric
-    /// and antisymmetric terms, with walls (the last rows) receiving nothing.
-    #[test]
-    fn half_sums_match_full_sums() {
+    /// A 60 x 40 jittered lattice, periodic along x, whose top four rows are walls: the
+    /// domain, the positions and the fluid count.
+    fn walled_lattice() -> (Domain<2>, Vec<Vector<2>>, usize) {
         let domain = Domain::<2>::new(
             Vector::<2>::zeros(),
             Vector::<2>::new(60.0, 40.0),
             [true, false],
         );
-        let pts = jittered_lattice(60, 40);
-        let n_fluid = 60 * 36;
+        (domain, jittered_lattice(60, 40), 60 * 36)
+    }
+
+    /// Pair sums over the half list equal direct sums over the full list, for symmetric
+    /// and antisymmetric terms, with walls (the last rows) receiving nothing.
+    #[test]
+    fn half_sums_match_full_sums() {
+        let (domain, pts, n_fluid) = walled_lattice();
         let radius = 2.9;
         let cells = CellList::new(&pts, &domain, radius).unwrap();
         let full = NeighborList::from_cells(&cells, &pts, 0..n_fluid);
@@ -407,13 +412,7 @@ mod tests {
     /// plain sum whose term tells the partners apart.
     #[test]
     fn split_sums_match_plain_sums() {
-        let domain = Domain::<2>::new(
-            Vector::<2>::zeros(),
-            Vector::<2>::new(60.0, 40.0),
-            [true, false],
-        );
-        let pts = jittered_lattice(60, 40);
-        let n_fluid = 60 * 36;
+        let (domain, pts, n_fluid) = walled_lattice();
         let cells = CellList::new(&pts, &domain, 2.9).unwrap();
         let mut half = HalfList::from_cells(&cells, &pts, n_fluid);
         let term = |i: usize, j: usize, wall: bool| {
