@@ -57,6 +57,20 @@ fn wait_for(path: &Path, child: &mut Child) {
     }
 }
 
+/// Run porekit with `args`, send signal `name` half a second after it has created
+/// `out_dir`, and return its exit code and stderr.
+fn signal_once_running(args: &[&str], out_dir: &Path, name: &str) -> (Option<i32>, String) {
+    let mut child = spawn(args);
+    wait_for(out_dir, &mut child);
+    std::thread::sleep(Duration::from_millis(500));
+    signal(&child, name);
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 fn flow_json(dir: &Path) -> Value {
     serde_json::from_slice(&std::fs::read(dir.join("flow.json")).unwrap()).unwrap()
 }
@@ -150,24 +164,23 @@ fn sigterm_stops_a_lagrangian_run_with_its_state_written() {
     let dir = tempfile::tempdir().unwrap();
     let scene = scene(dir.path());
     let out_dir = dir.path().join("run");
-    let mut child = spawn(&[
-        "flow",
-        s(&scene),
-        "-o",
-        s(&out_dir),
-        "--solver",
-        "lagrangian",
-        "--tolerance",
-        "1e-15",
-        "--max-steps",
-        "100000000",
-    ]);
-    wait_for(&out_dir, &mut child);
-    std::thread::sleep(Duration::from_millis(500));
-    signal(&child, "TERM");
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(143), "{err}");
+    let (code, err) = signal_once_running(
+        &[
+            "flow",
+            s(&scene),
+            "-o",
+            s(&out_dir),
+            "--solver",
+            "lagrangian",
+            "--tolerance",
+            "1e-15",
+            "--max-steps",
+            "100000000",
+        ],
+        &out_dir,
+        "TERM",
+    );
+    assert_eq!(code, Some(143), "{err}");
     let j = flow_json(&out_dir);
     assert_eq!(j["interrupted"], true, "{j}");
     assert!(j["runs"][0]["steps"].as_u64().unwrap() > 0, "{j}");
@@ -183,24 +196,23 @@ fn sigint_stops_a_drainage_with_its_results_written() {
     let dir = tempfile::tempdir().unwrap();
     let scene = common::channel_scene(dir.path(), 6);
     let out_dir = dir.path().join("drain");
-    let mut child = spawn(&[
-        "relperm",
-        &scene,
-        "-o",
-        s(&out_dir),
-        "--process",
-        "drainage",
-        "--permeability",
-        "1e-10",
-        "--max-steps",
-        "100000000",
-    ]);
-    wait_for(&out_dir, &mut child);
-    std::thread::sleep(Duration::from_millis(500));
-    signal(&child, "INT");
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
+    let (code, err) = signal_once_running(
+        &[
+            "relperm",
+            &scene,
+            "-o",
+            s(&out_dir),
+            "--process",
+            "drainage",
+            "--permeability",
+            "1e-10",
+            "--max-steps",
+            "100000000",
+        ],
+        &out_dir,
+        "INT",
+    );
+    assert_eq!(code, Some(130), "{err}");
     assert!(
         !err.contains("--max-steps"),
         "no step-cap warning on a stop: {err}"
@@ -628,22 +640,21 @@ fn sigint_during_the_relperm_reference_solve_leaves_no_checkpoint() {
         .collect();
     let (_, scene) = common::disks_scene(dir.path(), 300, &disks);
     let out_dir = dir.path().join("ss");
-    let mut child = spawn(&[
-        "relperm",
-        s(&scene),
-        "-o",
-        s(&out_dir),
-        "--process",
-        "steady-state",
-        "--saturations",
-        "0.5",
-    ]);
-    wait_for(&out_dir, &mut child);
-    std::thread::sleep(Duration::from_millis(500));
-    signal(&child, "INT");
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
+    let (code, err) = signal_once_running(
+        &[
+            "relperm",
+            s(&scene),
+            "-o",
+            s(&out_dir),
+            "--process",
+            "steady-state",
+            "--saturations",
+            "0.5",
+        ],
+        &out_dir,
+        "INT",
+    );
+    assert_eq!(code, Some(130), "{err}");
     assert!(
         err.contains("single-phase reference") && err.contains("nothing to resume"),
         "{err}"

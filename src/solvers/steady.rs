@@ -297,28 +297,21 @@ impl<const D: usize> StokesSystem<D> {
             self.viscous_coefficient,
             self.stabilisation_coefficient,
         );
-        let fluid_pair = |i: usize, j: usize, k: usize| {
+        // `vj_continuity`: the partner's velocity in the continuity row, where walls are at
+        // rest; their extrapolated velocity enters the viscous term only.
+        let pair = |i: usize, j: usize, k: usize, vj_continuity: Vector<D>| {
             let (g, visc) = geometry[k].get();
             let ((vi, pi), (vj, pj)) = (fields[i], fields[j]);
             // The continuity row times `-c_p`, so the coupling blocks are each other's
             // transpose (exactly so away from walls) and the system is symmetric there.
             PairTerms {
-                continuity: -cp * (vi - vj).dot(&g),
+                continuity: -cp * (vi - vj_continuity).dot(&g),
                 momentum: -cp * (pi + pj) * g + cv * visc * (vi - vj),
                 stabilisation: Antisymmetric(-cs * visc * (pi - pj)),
             }
         };
-        // Walls are at rest in the continuity equation; their extrapolated velocity enters
-        // the viscous term only.
-        let wall_pair = |i: usize, j: usize, k: usize| {
-            let (g, visc) = geometry[k].get();
-            let ((vi, pi), (vj, pj)) = (fields[i], fields[j]);
-            PairTerms {
-                continuity: -cp * vi.dot(&g),
-                momentum: -cp * (pi + pj) * g + cv * visc * (vi - vj),
-                stabilisation: Antisymmetric(-cs * visc * (pi - pj)),
-            }
-        };
+        let fluid_pair = |i: usize, j: usize, k: usize| pair(i, j, k, fields[j].0);
+        let wall_pair = |i: usize, j: usize, k: usize| pair(i, j, k, Vector::<D>::zeros());
         let g_body = if with_source {
             self.body_acceleration
         } else {
