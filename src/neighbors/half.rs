@@ -14,19 +14,23 @@ use crate::math::{Real, Vector};
 use rayon::prelude::*;
 
 /// A quantity summed over pairs: a scalar, a vector, or a pair of them summed in one sweep.
+pub trait Summand: Copy + Send + Sync {
+    fn zero() -> Self;
+    fn add(&mut self, other: Self);
+}
+
+/// A [`Summand`] whose pair term for the second particle follows from the first's.
 ///
 /// A pair term is a function of `x_i - x_j` and of differences of particle fields, so a
 /// scalar term is symmetric in the pair (number density, continuity rate) and a vector term,
 /// directed along `x_i - x_j` or a field difference, is antisymmetric (forces, concentration
 /// gradients): [`PairSum::partner`] gives `t_ji` from `t_ij`.
-pub trait PairSum: Copy + Send + Sync {
-    fn zero() -> Self;
-    fn add(&mut self, other: Self);
+pub trait PairSum: Summand {
     /// The second particle's term `t_ji`.
     fn partner(self) -> Self;
 }
 
-impl PairSum for Real {
+impl Summand for Real {
     #[inline(always)]
     fn zero() -> Self {
         0.0
@@ -35,13 +39,16 @@ impl PairSum for Real {
     fn add(&mut self, other: Self) {
         *self += other;
     }
+}
+
+impl PairSum for Real {
     #[inline(always)]
     fn partner(self) -> Self {
         self
     }
 }
 
-impl<const D: usize> PairSum for Vector<D> {
+impl<const D: usize> Summand for Vector<D> {
     #[inline(always)]
     fn zero() -> Self {
         Vector::<D>::zeros()
@@ -50,13 +57,16 @@ impl<const D: usize> PairSum for Vector<D> {
     fn add(&mut self, other: Self) {
         *self += other;
     }
+}
+
+impl<const D: usize> PairSum for Vector<D> {
     #[inline(always)]
     fn partner(self) -> Self {
         -self
     }
 }
 
-impl<A: PairSum, B: PairSum> PairSum for (A, B) {
+impl<A: Summand, B: Summand> Summand for (A, B) {
     #[inline(always)]
     fn zero() -> Self {
         (A::zero(), B::zero())
@@ -66,6 +76,9 @@ impl<A: PairSum, B: PairSum> PairSum for (A, B) {
         self.0.add(other.0);
         self.1.add(other.1);
     }
+}
+
+impl<A: PairSum, B: PairSum> PairSum for (A, B) {
     #[inline(always)]
     fn partner(self) -> Self {
         (self.0.partner(), self.1.partner())
@@ -232,13 +245,15 @@ impl HalfList {
 
     /// [`HalfList::sum_slots`] with the fluid and the wall neighbours given separate terms,
     /// so neither loop tests which kind its partner is: `fluid(i, j, k)` for `j` a fluid
-    /// particle (added to both), `wall(i, j, k)` for a wall (added to `i`). Needs
-    /// [`HalfList::sort_rows`].
-    pub fn sum_split<T: PairSum>(
+    /// particle gives both terms `(t_ij, t_ji)`, `wall(i, j, k)` for a wall gives `t_ij`.
+    /// Giving both terms lets a sum whose partner term is no function of `t_ij` alone (a
+    /// symmetric and an antisymmetric part added into one scalar) be carried in one value.
+    /// Needs [`HalfList::sort_rows`].
+    pub fn sum_split<T: Summand>(
         &self,
         scratch: &mut Vec<T>,
         out: &mut [T],
-        fluid: impl Fn(usize, usize, usize) -> T + Sync,
+        fluid: impl Fn(usize, usize, usize) -> (T, T) + Sync,
         wall: impl Fn(usize, usize, usize) -> T + Sync,
     ) {
         assert!(self.sorted, "sum_split needs rows sorted by sort_rows");
@@ -250,9 +265,9 @@ impl HalfList {
                 let row = &self.list.indices[lo..hi];
                 let split = lo + row.partition_point(|&j| (j as usize) < self.n_fluid);
                 for (k, &j) in (lo..split).zip(&row[..split - lo]) {
-                    let t = fluid(i, j as usize, k);
-                    own.add(t);
-                    buf[j as usize - b.start].add(t.partner());
+                    let (t_ij, t_ji) = fluid(i, j as usize, k);
+                    own.add(t_ij);
+                    buf[j as usize - b.start].add(t_ji);
                 }
                 for (k, &j) in (split..hi).zip(&row[split - lo..]) {
                     own.add(wall(i, j as usize, k));
@@ -265,7 +280,7 @@ impl HalfList {
 
     /// Run `block` on every block's buffer (in parallel), then add the buffers into `out`
     /// in block order and `finish` each complete sum.
-    fn sum_blocks<T: PairSum>(
+    fn sum_blocks<T: Summand>(
         &self,
         scratch: &mut Vec<T>,
         out: &mut [T],
@@ -429,7 +444,10 @@ mod tests {
         half.sum_split(
             &mut Vec::new(),
             &mut split,
-            |i, j, _| term(i, j, false),
+            |i, j, _| {
+                let t = term(i, j, false);
+                (t, t.partner())
+            },
             |i, j, _| term(i, j, true),
         );
         for i in 0..n_fluid {

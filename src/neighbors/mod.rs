@@ -9,7 +9,7 @@ use crate::math::{Domain, Real, Vector};
 use rayon::prelude::*;
 
 mod half;
-pub use half::{HalfList, PairSum};
+pub use half::{HalfList, PairSum, Summand};
 
 /// Cells per search radius along each axis: cells of half the radius with a 5^D stencil
 /// visit 42 % fewer candidates (in 3D) than radius-sized cells with a 3^D stencil.

@@ -22,7 +22,7 @@
 //! ([`SweepOut::Transport`]), chosen once per sweep, so the plain sweeps compile without it.
 
 use crate::math::{Domain, Real, Vector};
-use crate::neighbors::{HalfList, PairSum};
+use crate::neighbors::{HalfList, PairSum, Summand};
 use crate::physics::density::continuity_term;
 use crate::physics::pairforce::{FactorTable, Strengths};
 use crate::physics::PairKernels;
@@ -403,11 +403,11 @@ impl<const D: usize> MomentumSweep<'_, D> {
                 self.sweep(rates, scratch, f, materials)
             }
             SweepOut::Transport(rates, scratch, t) => {
-                rates.resize(self.neighbors.n_fluid(), PairSum::zero());
+                rates.resize(self.neighbors.n_fluid(), Summand::zero());
                 self.with_transport::<false, M>(rates, scratch, f, &t, materials)
             }
             SweepOut::TransportWithContinuity(rates, scratch, t) => {
-                rates.resize(self.neighbors.n_fluid(), PairSum::zero());
+                rates.resize(self.neighbors.n_fluid(), Summand::zero());
                 self.with_transport::<true, M>(rates, scratch, f, &t, materials)
             }
         }

@@ -26,7 +26,7 @@
 
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
-use crate::neighbors::{CellList, HalfList, NeighborError, NeighborList, PairSum};
+use crate::neighbors::{CellList, HalfList, NeighborError, NeighborList, Summand};
 use crate::physics::{lattice_laplacian_factor, lattice_number_density, PairKernels};
 use crate::scene::Scene;
 use crate::solvers::krylov::{
@@ -55,8 +55,8 @@ pub struct StokesSystem<const D: usize> {
     /// Scene index of each fluid particle.
     fluid_id: Vec<u32>,
     pairs: HalfList,
-    /// Per pair slot of `pairs`: `grad_i W_ij` and the Morris factor `F_ij`, computed once
-    /// (the particles do not move) so an application reads them instead of the kernel.
+    /// Per pair slot of `pairs`: `c_p grad_i W_ij` and `c_v F_ij` (Morris factor), computed
+    /// once (the particles do not move) so an application reads them instead of the kernel.
     pair_geometry: Vec<PairGeometry<D>>,
     /// Fluid neighbours of each wall particle and their normalised kernel weights
     /// `W_wf / sum_f W_wf` (the wall extrapolation).
@@ -67,19 +67,18 @@ pub struct StokesSystem<const D: usize> {
     density: Real,
     /// Rest number density (1/m^D).
     rest_number_density: Real,
-    /// Pressure and viscous coefficients `1/(m n0^2)` and `2 mu/(L m n0^2)`.
+    /// Pressure coefficient `c_p = 1/(m n0^2)`.
     pressure_coefficient: Real,
-    viscous_coefficient: Real,
-    /// Pressure stabilisation: `c_p tau (2/L)` with `tau = alpha dx^2 / mu`.
-    stabilisation_coefficient: Real,
+    /// Pressure stabilisation `c_p tau (2/L)` with `tau = alpha dx^2 / mu`, over `c_v`.
+    stabilisation_ratio: Real,
     /// Symmetric scaling of each fluid particle's velocity and pressure unknowns.
     velocity_scale: Vec<Real>,
     pressure_scale: Vec<Real>,
     /// Scratch: velocity and pressure of the fluid then the walls (extrapolated), the pair
     /// sums.
     fields: Vec<(Vector<D>, Real)>,
-    sums: Vec<PairTerms<D>>,
-    scratch: Vec<PairTerms<D>>,
+    sums: Vec<Rows<D>>,
+    scratch: Vec<Rows<D>>,
     /// Body acceleration applied by [`StokesSystem::residual`] when it includes the source.
     body_acceleration: Vector<D>,
 }
@@ -135,8 +134,18 @@ impl<const D: usize> StokesSystem<D> {
         let all = CellList::new(&positions, &domain, radius)?;
         let mut pairs = HalfList::from_cells(&all, &positions, nf);
         pairs.sort_rows();
+        let n0 = lattice_number_density(scene.kernel, scene.smoothing_length, scene.spacing, D);
+        let mass = density / n0;
+        let laplacian =
+            lattice_laplacian_factor(scene.kernel, scene.smoothing_length, scene.spacing, D);
+        let pressure_coefficient = 1.0 / (mass * n0 * n0);
+        let viscous_coefficient = 2.0 * viscosity / (laplacian * mass * n0 * n0);
+        let stabilisation_coefficient =
+            pressure_coefficient * stabilisation * scene.spacing * scene.spacing / viscosity * 2.0
+                / laplacian;
         let kernels = PairKernels::new(&kernel);
-        let pair_geometry = pair_geometry(&pairs, &positions, &domain, &kernels);
+        let coefficients = [pressure_coefficient, viscous_coefficient];
+        let pair_geometry = pair_geometry(&pairs, &positions, &domain, &kernels, coefficients);
         let wall_neighbors = NeighborList::cross(&fluid_cells, &positions[nf..], None);
         let mut wall_weights = vec![0.0; wall_neighbors.indices.len()];
         let mut wall_lever = vec![Vector::<D>::zeros(); p.n_solid()];
@@ -168,12 +177,6 @@ impl<const D: usize> StokesSystem<D> {
                 }
                 *lever = l;
             });
-        let n0 = lattice_number_density(scene.kernel, scene.smoothing_length, scene.spacing, D);
-        let mass = density / n0;
-        let laplacian =
-            lattice_laplacian_factor(scene.kernel, scene.smoothing_length, scene.spacing, D);
-        let pressure_coefficient = 1.0 / (mass * n0 * n0);
-        let viscous_coefficient = 2.0 * viscosity / (laplacian * mass * n0 * n0);
         let mut system = Self {
             n_fluid: nf,
             domain,
@@ -187,18 +190,11 @@ impl<const D: usize> StokesSystem<D> {
             density,
             rest_number_density: n0,
             pressure_coefficient,
-            viscous_coefficient,
-            stabilisation_coefficient: pressure_coefficient
-                * stabilisation
-                * scene.spacing
-                * scene.spacing
-                / viscosity
-                * 2.0
-                / laplacian,
+            stabilisation_ratio: stabilisation_coefficient / viscous_coefficient,
             velocity_scale: Vec::new(),
             pressure_scale: Vec::new(),
             fields: vec![(Vector::<D>::zeros(), 0.0); nf + p.n_solid()],
-            sums: vec![PairTerms::zero(); nf],
+            sums: vec![Rows::zero(); nf],
             scratch: Vec::new(),
             body_acceleration: Vector::<D>::zeros(),
         };
@@ -232,17 +228,16 @@ impl<const D: usize> StokesSystem<D> {
         };
         let mut out = vec![((0.0, Vector::<D>::zeros()), 0.0); self.n_fluid];
         self.pairs.sum_slots(&mut Vec::new(), &mut out, term);
-        let (cv, cp) = (self.viscous_coefficient, self.pressure_coefficient);
         // An isolated particle (no neighbour) keeps a unit scale.
         let tiny = Real::MIN_POSITIVE.sqrt();
         self.velocity_scale = out
             .iter()
-            .map(|((visc, _), _)| 1.0 / (cv * visc.abs()).max(tiny).sqrt())
+            .map(|((visc, _), _)| 1.0 / visc.abs().max(tiny).sqrt())
             .collect();
         self.pressure_scale = out
             .iter()
             .map(|((visc, g), g2)| {
-                let s = cp * cp * (g.norm_squared() + g2) / (cv * visc.abs()).max(tiny);
+                let s = (g.norm_squared() + g2) / visc.abs().max(tiny);
                 1.0 / s.max(tiny).sqrt()
             })
             .collect();
@@ -292,26 +287,33 @@ impl<const D: usize> StokesSystem<D> {
             });
         let geometry = &self.pair_geometry;
         let fields = &self.fields;
-        let (cp, cv, cs) = (
-            self.pressure_coefficient,
-            self.viscous_coefficient,
-            self.stabilisation_coefficient,
-        );
-        // `vj_continuity`: the partner's velocity in the continuity row, where walls are at
-        // rest; their extrapolated velocity enters the viscous term only.
+        let ratio = self.stabilisation_ratio;
+        // The rows of `i` and of `j` from one pair, with `g = c_p grad_i W_ij` and
+        // `visc = c_v F_ij`. `vj_continuity` is the partner's velocity in the continuity row,
+        // where walls are at rest; their extrapolated velocity enters the viscous term only.
+        // The continuity row carries `-c_p`, so the coupling blocks are each other's
+        // transpose (exactly so away from walls) and the system is symmetric there; its
+        // symmetric part (continuity) and antisymmetric part (stabilisation) add into one
+        // scalar per row.
         let pair = |i: usize, j: usize, k: usize, vj_continuity: Vector<D>| {
             let (g, visc) = geometry[k].get();
             let ((vi, pi), (vj, pj)) = (fields[i], fields[j]);
-            // The continuity row times `-c_p`, so the coupling blocks are each other's
-            // transpose (exactly so away from walls) and the system is symmetric there.
-            PairTerms {
-                continuity: -cp * (vi - vj_continuity).dot(&g),
-                momentum: -cp * (pi + pj) * g + cv * visc * (vi - vj),
-                stabilisation: Antisymmetric(-cs * visc * (pi - pj)),
-            }
+            let continuity = -(vi - vj_continuity).dot(&g);
+            let stabilisation = -ratio * visc * (pi - pj);
+            let momentum = -(pi + pj) * g + visc * (vi - vj);
+            (
+                Rows {
+                    momentum,
+                    continuity: continuity + stabilisation,
+                },
+                Rows {
+                    momentum: -momentum,
+                    continuity: continuity - stabilisation,
+                },
+            )
         };
         let fluid_pair = |i: usize, j: usize, k: usize| pair(i, j, k, fields[j].0);
-        let wall_pair = |i: usize, j: usize, k: usize| pair(i, j, k, Vector::<D>::zeros());
+        let wall_pair = |i: usize, j: usize, k: usize| pair(i, j, k, Vector::<D>::zeros()).0;
         let g_body = if with_source {
             self.body_acceleration
         } else {
@@ -334,9 +336,7 @@ impl<const D: usize> StokesSystem<D> {
             .par_iter_mut()
             .zip(&self.sums)
             .zip(ps)
-            .for_each(|((row, t), s)| {
-                *row = s * (t.continuity + t.stabilisation.0) + lambda * lambda_scale
-            });
+            .for_each(|((row, t), s)| *row = s * t.continuity + lambda * lambda_scale);
         let pressures = &y[D * nf..(D + 1) * nf];
         gauge_row[0] = lambda_scale * krylov::sum(pressures);
     }
@@ -445,46 +445,34 @@ impl<const D: usize> StokesSystem<D> {
     }
 }
 
-/// The pair sums of one fluid particle: continuity, momentum and pressure stabilisation.
+/// The pair sums of one fluid particle's rows: momentum, and continuity with the pressure
+/// stabilisation.
 #[derive(Clone, Copy, Debug)]
-struct PairTerms<const D: usize> {
-    continuity: Real,
+struct Rows<const D: usize> {
     momentum: Vector<D>,
-    stabilisation: Antisymmetric,
+    continuity: Real,
 }
 
-/// A scalar pair term that changes sign with the pair (`(p_i - p_j) F_ij`).
-#[derive(Clone, Copy, Debug)]
-struct Antisymmetric(Real);
-
-impl<const D: usize> PairSum for PairTerms<D> {
+impl<const D: usize> Summand for Rows<D> {
     #[inline(always)]
     fn zero() -> Self {
         Self {
-            continuity: 0.0,
             momentum: Vector::<D>::zeros(),
-            stabilisation: Antisymmetric(0.0),
+            continuity: 0.0,
         }
     }
     #[inline(always)]
     fn add(&mut self, o: Self) {
-        self.continuity += o.continuity;
         self.momentum += o.momentum;
-        self.stabilisation.0 += o.stabilisation.0;
-    }
-    #[inline(always)]
-    fn partner(self) -> Self {
-        Self {
-            continuity: self.continuity,
-            momentum: -self.momentum,
-            stabilisation: Antisymmetric(-self.stabilisation.0),
-        }
+        self.continuity += o.continuity;
     }
 }
 
-/// A pair's kernel gradient and Morris factor, stored in single precision: it halves the
-/// largest array of the system, and rounding the geometry to 6e-8 relative perturbs the
-/// operator far below any solver tolerance (k moves by ~1e-8 relative).
+/// A pair's kernel gradient and Morris factor times the pressure and viscous coefficients,
+/// stored in single precision: it halves the largest array of the system, and rounding the
+/// geometry to 6e-8 relative perturbs the operator far below any solver tolerance (k moves
+/// by ~1e-8 relative). The products are accelerations per unit field, well inside the
+/// single-precision range where the raw Morris factor (1/m^(D+2)) may not be.
 #[derive(Clone, Copy, Debug)]
 struct PairGeometry<const D: usize> {
     gradient: [f32; D],
@@ -508,12 +496,14 @@ impl<const D: usize> PairGeometry<D> {
     }
 }
 
-/// `(grad_i W_ij, F_ij)` for every pair slot of `pairs`.
+/// `(c_p grad_i W_ij, c_v F_ij)` for every pair slot of `pairs`, with
+/// `[c_p, c_v] = coefficients`.
 fn pair_geometry<const D: usize>(
     pairs: &HalfList,
     positions: &[Vector<D>],
     domain: &Domain<D>,
     kernels: &PairKernels,
+    [pressure, viscous]: [Real; 2],
 ) -> Vec<PairGeometry<D>> {
     let list = &pairs.list;
     (0..list.len())
@@ -522,7 +512,7 @@ fn pair_geometry<const D: usize>(
             list.of(i).iter().map(move |&j| {
                 let d = domain.min_image(positions[i] - positions[j as usize]);
                 let [dw_r, visc] = kernels.at(d.norm_squared());
-                PairGeometry::new(dw_r * d, visc)
+                PairGeometry::new(pressure * dw_r * d, viscous * visc)
             })
         })
         .collect()
