@@ -462,6 +462,28 @@ struct SteadyStatePoint {
     capillary_number: Real,
 }
 
+impl SteadyStatePoint {
+    /// The point whose summary sample is `x` (phase 0 wetting).
+    fn of(
+        x: &TwoPhaseSample,
+        converged: bool,
+        step_wall_s: StepTimings,
+        capillary_number: Real,
+    ) -> Self {
+        Self {
+            saturation_wetting: x.saturation_0,
+            kr_wetting: x.kr[0],
+            kr_nonwetting: x.kr[1],
+            flux_wetting_m_per_s: x.flux[0],
+            flux_nonwetting_m_per_s: x.flux[1],
+            converged,
+            steps: x.step,
+            step_wall_s,
+            capillary_number,
+        }
+    }
+}
+
 /// The parts every process reports.
 struct Outcome {
     capillary_number: Real,
@@ -708,6 +730,52 @@ fn spec_of(s: &RelpermSettings, fluids: [Fluid; 2]) -> TwoPhaseSpec {
     }
 }
 
+/// What both two-phase processes set up before they run: the fluids in their solver roles,
+/// the solver parameters, and the control the protocols measure against and stop by.
+struct TwoPhasePlan<const D: usize> {
+    /// Index of the wetting phase.
+    wet: u8,
+    fluids: [Fluid; 2],
+    porosity: Real,
+    params: TwoPhaseParams<D>,
+    /// Body acceleration along the flow axis.
+    g: Real,
+    ctl: TwoPhaseControl,
+}
+
+impl<const D: usize> TwoPhasePlan<D> {
+    /// The plan of `s` on `scene`, whose section has the single-phase permeability `k`.
+    fn new(s: &RelpermSettings, scene: &Scene<D>, section: &Section, k: Real) -> Self {
+        let (wet, fluids) = roles(s);
+        let spec = spec_of(s, fluids);
+        let porosity = scene.report.connected_porosity.max(1e-9);
+        let params = plan_two_phase(scene, &spec, k, porosity);
+        let g = params.flow.body_acceleration[section.axis];
+        let window = match s.process {
+            Process::SteadyState => steady_state_window(scene, &fluids),
+            Process::Drainage | Process::Imbibition => {
+                displacement_window(section, &fluids[0], k, porosity, g)
+            }
+        };
+        let ctl = TwoPhaseControl {
+            section: *section,
+            fluids,
+            k,
+            window,
+            tolerance: s.tolerance,
+            max_steps: s.max_steps,
+        };
+        Self {
+            wet,
+            fluids,
+            porosity,
+            params,
+            g,
+            ctl,
+        }
+    }
+}
+
 fn displacement<const D: usize>(
     s: &RelpermSettings,
     scene: &Scene<D>,
@@ -715,12 +783,14 @@ fn displacement<const D: usize>(
     k: Real,
     checkpoints: &mut Checkpoints,
 ) -> anyhow::Result<RelpermResult> {
-    let (wet, fluids) = roles(s);
-    let spec = spec_of(s, fluids);
-    let porosity = scene.report.connected_porosity.max(1e-9);
-    let params = plan_two_phase(scene, &spec, k, porosity);
-    let g = params.flow.body_acceleration[section.axis];
-    let window = displacement_window(section, &fluids[0], k, porosity, g);
+    let TwoPhasePlan {
+        wet,
+        fluids,
+        porosity,
+        params,
+        g,
+        ctl,
+    } = TwoPhasePlan::new(s, scene, section, k);
     let u = scene.units;
     info!(
         "{}: {} fluid + {} wall particles, g = {:.3e} {}, c = {:.3e} {}, window {:.3e} {}",
@@ -731,17 +801,9 @@ fn displacement<const D: usize>(
         u.label("m/s^2"),
         params.flow.sound_speed,
         u.label("m/s"),
-        window.length,
+        ctl.window.length,
         u.label("s")
     );
-    let ctl = TwoPhaseControl {
-        section: *section,
-        fluids,
-        k,
-        window,
-        tolerance: s.tolerance,
-        max_steps: s.max_steps,
-    };
     let resumed = checkpoints.take_up::<D>(two_phase_identity(s, &params, &ctl))?;
     let mut solver = FlowSolver::with_phases(scene, params, displacement_phases(scene))
         .map_err(|e| NumericsFailure(format!("setting up the two-phase flow: {e}")))?;
@@ -967,30 +1029,28 @@ fn steady_state<const D: usize>(
     k: Real,
     checkpoints: &mut Checkpoints,
 ) -> anyhow::Result<RelpermResult> {
-    let (_, fluids) = roles(s);
-    let spec = spec_of(s, fluids);
-    let porosity = scene.report.connected_porosity.max(1e-9);
+    // One set of parameters for every saturation: only the phase arrangement changes.
+    let TwoPhasePlan {
+        fluids,
+        porosity,
+        params,
+        g,
+        ctl,
+        ..
+    } = TwoPhasePlan::new(s, scene, section, k);
+    // The total mobility, so the capillary number, varies with the saturation by design:
+    // steady-state points are not held to the asked one.
+    let capillary_number =
+        |flux: [Real; 2]| fluids[1].viscosity * ((flux[0] + flux[1]) / porosity).abs() / s.sigma;
     let mut points = Vec::new();
     let mut samples: Vec<TwoPhaseSample> = Vec::new();
     let mut all_converged = true;
     let mut interrupted = false;
     let mut warnings = Vec::new();
-    // One set of parameters for every saturation: only the phase arrangement changes.
-    let params = plan_two_phase(scene, &spec, k, porosity);
-    let g = params.flow.body_acceleration[section.axis];
-    let window = steady_state_window(scene, &fluids);
     let state_path = s.output.join("state.h5");
     let mut last_solver = None;
     // With --vtk, one frame per saturation point, its "time" the target saturation.
     let mut frames = s.vtk.then(|| VtuSeries::new(&s.output));
-    let ctl = TwoPhaseControl {
-        section: *section,
-        fluids,
-        k,
-        window,
-        tolerance: s.tolerance,
-        max_steps: s.max_steps,
-    };
     let resumed = checkpoints.take_up::<D>(two_phase_identity(s, &params, &ctl))?;
     // A resumed run takes up the points it had finished and goes on inside the next.
     let (first, mut resume_at) = match resumed {
@@ -1011,25 +1071,19 @@ fn steady_state<const D: usize>(
                 let converged = more[0] != 0.0;
                 all_converged &= converged;
                 warnings.extend(steady_state_kr_warnings(x.kr, sw, &fluids));
-                points.push(SteadyStatePoint {
-                    saturation_wetting: x.saturation_0,
-                    kr_wetting: x.kr[0],
-                    kr_nonwetting: x.kr[1],
-                    flux_wetting_m_per_s: x.flux[0],
-                    flux_nonwetting_m_per_s: x.flux[1],
+                let timings = StepTimings {
+                    neighbors: more[1],
+                    density: more[2],
+                    walls: more[3],
+                    forces: more[4],
+                    integration: more[5],
+                };
+                points.push(SteadyStatePoint::of(
+                    &x,
                     converged,
-                    steps: x.step,
-                    step_wall_s: StepTimings {
-                        neighbors: more[1],
-                        density: more[2],
-                        walls: more[3],
-                        forces: more[4],
-                        integration: more[5],
-                    },
-                    capillary_number: fluids[1].viscosity
-                        * ((x.flux[0] + x.flux[1]) / porosity).abs()
-                        / s.sigma,
-                });
+                    timings,
+                    capillary_number(x.flux),
+                ));
                 samples.push(x);
             }
             if let Some(frames) = &mut frames {
@@ -1048,7 +1102,7 @@ fn steady_state<const D: usize>(
         info!(
             "steady state at S_w = {sw}: g = {g:.3e} {}, window {:.3e} {}",
             scene.units.label("m/s^2"),
-            window.length,
+            ctl.window.length,
             scene.units.label("s")
         );
         let phases = wetting_first_phases(scene, sw);
@@ -1103,10 +1157,6 @@ fn steady_state<const D: usize>(
                 .into());
             }
         };
-        // The total mobility, so the capillary number, varies with the saturation by design:
-        // steady-state points are not held to the asked one.
-        let capillary_number =
-            fluids[1].viscosity * ((out.flux[0] + out.flux[1]) / porosity).abs() / s.sigma;
         let converged = out.converged;
         all_converged &= converged;
         if let Some(frames) = &mut frames {
@@ -1125,25 +1175,21 @@ fn steady_state<const D: usize>(
             solver.steps,
             if converged { "" } else { ", NOT converged" }
         );
-        points.push(SteadyStatePoint {
-            saturation_wetting: sat,
-            kr_wetting: out.kr[0],
-            kr_nonwetting: out.kr[1],
-            flux_wetting_m_per_s: out.flux[0],
-            flux_nonwetting_m_per_s: out.flux[1],
-            converged,
-            steps: solver.steps,
-            step_wall_s: solver.timings,
-            capillary_number,
-        });
-        samples.push(TwoPhaseSample {
+        let summary = TwoPhaseSample {
             step: solver.steps,
             time: solver.time,
             saturation_0: sat,
             flux: out.flux,
             kr: out.kr,
             max_density_error: solver.max_density_error().1,
-        });
+        };
+        points.push(SteadyStatePoint::of(
+            &summary,
+            converged,
+            solver.timings,
+            capillary_number(out.flux),
+        ));
+        samples.push(summary);
         last_solver = Some(solver);
         if out.interrupted {
             interrupted = true;

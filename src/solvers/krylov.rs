@@ -496,23 +496,38 @@ mod tests {
         (0..n).map(|i| 1.0 + f(i as Real * step)).collect()
     }
 
-    /// [`solve`] to the end, with no monitor.
-    fn solve_through(
+    /// The last restart point a cut solve showed: its iteration, iterate and search directions.
+    type Kept = (usize, Vec<Real>, Vec<Direction>);
+
+    /// [`solve`] to the end, with no monitor, from the restart point `from` (counting on from
+    /// its iteration): the outcome and the final iterate.
+    fn solve_from(
         op: &mut impl LinearOperator,
         b: &[Real],
-        x: &mut [Real],
         method: Method,
         stop: Stop,
         observable: Option<&[Real]>,
-        directions: Vec<Direction>,
-    ) -> Outcome {
-        solve(op, b, x, method, stop, observable, directions, |_| {
+        from: Kept,
+    ) -> (Outcome, Vec<Real>) {
+        let (done, mut x, directions) = from;
+        let stop = Stop { done, ..stop };
+        let out = solve(op, b, &mut x, method, stop, observable, directions, |_| {
             ControlFlow::Continue(())
-        })
+        });
+        (out, x)
     }
 
-    /// The last restart point a cut solve showed: its iteration, iterate and search directions.
-    type Kept = (usize, Vec<Real>, Vec<Direction>);
+    /// [`solve_from`] the start: iteration 0, the zero iterate, no search directions.
+    fn solve_from_zero(
+        op: &mut impl LinearOperator,
+        b: &[Real],
+        method: Method,
+        stop: Stop,
+        observable: Option<&[Real]>,
+    ) -> (Outcome, Vec<Real>) {
+        let start = (0, vec![0.0; b.len()], Vec::new());
+        solve_from(op, b, method, stop, observable, start)
+    }
 
     /// A solve of `b` from zero stopped once it has made `cut_at` iterations: its outcome, the
     /// iterate it stopped on, and the last restart point it showed. `check` sees the restart
@@ -605,9 +620,8 @@ mod tests {
         let mut b = vec![0.0; n];
         op.apply(&exact, &mut b);
         for method in [gmres(30, 0), gmres(10, 3), Method::Bicgstab] {
-            let mut x = vec![0.0; n];
             let stop = Stop::new(1e-10, 5000);
-            let out = solve_through(&mut op, &b, &mut x, method, stop, None, Vec::new());
+            let (out, x) = solve_from_zero(&mut op, &b, method, stop, None);
             assert!(out.converged, "{method:?}: {out:?}");
             let err = max_difference(&x, &exact);
             assert!(err < 1e-8, "{method:?}: max error {err}");
@@ -660,8 +674,7 @@ mod tests {
         for augment in [0, 3] {
             let method = gmres(10, augment);
             let stop = Stop::new(1e-11, 10_000);
-            let mut whole = vec![0.0; n];
-            let full = solve_through(&mut op, &b, &mut whole, method, stop, Some(&l), Vec::new());
+            let (full, whole) = solve_from_zero(&mut op, &b, method, stop, Some(&l));
             assert!(full.converged && full.iterations > 45, "{full:?}");
             // Interrupt at iteration 45, keeping the last restart point (iteration 40).
             let check = |point: Option<&RestartPoint<'_>>, iterations: usize| {
@@ -675,19 +688,9 @@ mod tests {
                 cut.interrupted && !cut.converged && cut.iterations == 45,
                 "{cut:?}"
             );
-            let (done, mut resumed, directions) =
-                kept.expect("a restart point before the interrupt");
-            assert_eq!(done, 40);
-            let stop = Stop { done, ..stop };
-            let rest = solve_through(
-                &mut op,
-                &b,
-                &mut resumed,
-                method,
-                stop,
-                Some(&l),
-                directions,
-            );
+            let kept = kept.expect("a restart point before the interrupt");
+            assert_eq!(kept.0, 40);
+            let (rest, resumed) = solve_from(&mut op, &b, method, stop, Some(&l), kept);
             assert_eq!(rest.iterations, full.iterations, "augment {augment}");
             assert!(
                 resumed
@@ -707,10 +710,9 @@ mod tests {
         let mut op = Tridiagonal::laplacian(n);
         let b = wave(n, 0.05, Real::sin);
         let mut count = |augment| {
-            let mut x = vec![0.0; n];
             let method = gmres(8, augment);
             let stop = Stop::new(1e-8, 100_000);
-            let out = solve_through(&mut op, &b, &mut x, method, stop, None, Vec::new());
+            let (out, _) = solve_from_zero(&mut op, &b, method, stop, None);
             assert!(out.converged, "augment {augment}: {out:?}");
             out.iterations
         };
@@ -726,33 +728,17 @@ mod tests {
         let mut op = Tridiagonal::nonsymmetric(n);
         let b = wave(n, 0.2, Real::sin);
         let stop = Stop::new(1e-10, 10_000);
-        let mut whole = vec![0.0; n];
-        let full = solve_through(
-            &mut op,
-            &b,
-            &mut whole,
-            Method::Bicgstab,
-            stop,
-            None,
-            Vec::new(),
-        );
+        let (full, whole) = solve_from_zero(&mut op, &b, Method::Bicgstab, stop, None);
         let check = |point: Option<&RestartPoint<'_>>, _| {
             let point = point.expect("every BiCGSTAB iterate is resumable");
             assert!(!point.exact);
         };
         let (cut, x, kept) = solve_cut_at(&mut op, &b, Method::Bicgstab, stop, None, 6, check);
         assert!(cut.interrupted && cut.iterations == 6, "{cut:?}");
-        let (done, mut resumed, _) = kept.unwrap();
-        assert_eq!(resumed, x, "the saved point is the iterate returned");
-        let rest = solve_through(
-            &mut op,
-            &b,
-            &mut resumed,
-            Method::Bicgstab,
-            Stop { done, ..stop },
-            None,
-            Vec::new(),
-        );
+        let kept = kept.unwrap();
+        assert_eq!(kept.1, x, "the saved point is the iterate returned");
+        let done = kept.0;
+        let (rest, resumed) = solve_from(&mut op, &b, Method::Bicgstab, stop, None, kept);
         assert!(
             full.converged && rest.converged && rest.iterations > done,
             "{rest:?}"
