@@ -264,7 +264,7 @@ fn progress_lines_go_to_stderr_and_stdout_keeps_the_result_line() {
     one_result_line(&o, "k = ");
     let err = stderr(&o);
     increasing(
-        &progress_counts(&err, "", "iteration", "residual", "1.0e-4"),
+        &progress_counts(&err, "", "iteration", "residual", "1.0e-3"),
         2,
     );
     // Without the variable, a line every 5 s: none in a run this short.

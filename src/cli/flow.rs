@@ -36,8 +36,8 @@ pub struct FlowArgs {
     #[arg(long, value_enum, ignore_case = true)]
     pub solver: Option<SolverArg>,
     /// Convergence: for the steady solver the relative residual of the scaled system, for
-    /// the Lagrangian one the relative change of the flow rate over one window
-    /// [default: 0.0001]
+    /// the Lagrangian one the relative change of the flow rate over one window. Default:
+    /// 0.001 steady (k within about 0.1 % of its converged value), 0.0001 Lagrangian.
     #[arg(long, value_name = "T")]
     pub tolerance: Option<f64>,
     /// Lagrangian solver: step cap [default: 2000000]

@@ -490,7 +490,7 @@ mod tests {
                 "--density-method",
                 "[default: continuity] [possible values: continuity, summation]",
             ),
-            ("--tolerance", "[default: 0.0001]"),
+            ("--tolerance", "Default: 0.001 steady"),
             ("--checkpoint-every", "[default: 300]"),
         ] {
             assert!(entry(&flow, flag).contains(shown), "{flag}:\n{flow}");
@@ -582,6 +582,26 @@ mod tests {
             }
         }
         assert!(checked >= 25, "only {checked} defaults found in the help");
+    }
+
+    /// `--tolerance` states one default per solver in its help; those are the defaults.
+    #[test]
+    fn flow_tolerance_help_gives_each_solvers_default() {
+        let help = short_help("flow");
+        let Command::Flow(c) = parse(&["flow", "a.h5", "-o", "out"]).command else {
+            unreachable!()
+        };
+        let s = c.args.resolve().unwrap();
+        for (solver, value) in [
+            ("steady", s.steady.tolerance),
+            ("Lagrangian", s.spec.tolerance),
+        ] {
+            let shown = format!("{value} {solver}");
+            assert!(
+                entry(&help, "--tolerance").contains(&shown),
+                "{shown}:\n{help}"
+            );
+        }
     }
 
     /// A config file in a temporary directory, and the directory (kept alive by the caller).

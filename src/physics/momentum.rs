@@ -413,6 +413,28 @@ impl<const D: usize> MomentumSweep<'_, D> {
         }
     }
 
+    /// What every sweep's pair term starts from: the separation `x_i - x_j`, its square, the
+    /// kernel factors and, with `continuity`, the continuity-rate term (else 0).
+    #[inline(always)]
+    fn pair(
+        &self,
+        f: &Fields<'_, D>,
+        i: usize,
+        j: usize,
+        continuity: bool,
+    ) -> (Vector<D>, Real, [Real; 2], Real) {
+        let d = self.domain.min_image(f.positions[i] - f.positions[j]);
+        let r2 = d.norm_squared();
+        let k = self.kernels.at(r2);
+        let rate = if continuity {
+            let fluid_velocity = &f.velocity[..self.neighbors.n_fluid()];
+            continuity_term(i, j, fluid_velocity, d, k[0])
+        } else {
+            0.0
+        };
+        (d, r2, k, rate)
+    }
+
     /// [`MomentumSweep::sweep`] with the transport-velocity terms: `out[i] =
     /// ((dn_i/dt, a_i), a_b,i)`, the continuity rate only with `CONTINUITY`, else 0.
     pub fn with_transport<const CONTINUITY: bool, M: Materials>(
@@ -423,18 +445,9 @@ impl<const D: usize> MomentumSweep<'_, D> {
         t: &TransportFields<'_, D>,
         materials: &M,
     ) {
-        let (kernels, domain) = (self.kernels, self.domain);
-        let pt = PairTerm::new(f, materials, kernels, self.laplacian_factor);
-        let fluid_velocity = &f.velocity[..self.neighbors.n_fluid()];
+        let pt = PairTerm::new(f, materials, self.kernels, self.laplacian_factor);
         let term = |i: usize, j: usize| {
-            let d = domain.min_image(f.positions[i] - f.positions[j]);
-            let r2 = d.norm_squared();
-            let k = kernels.at(r2);
-            let rate = if CONTINUITY {
-                continuity_term(i, j, fluid_velocity, d, k[0])
-            } else {
-                0.0
-            };
+            let (d, r2, k, rate) = self.pair(f, i, j, CONTINUITY);
             let (stress, background) = pt.transport(t, i, j, d, k[0]);
             Some(((rate, pt.force(i, j, d, r2, k) + stress), background))
         };
@@ -457,18 +470,9 @@ impl<const D: usize> MomentumSweep<'_, D> {
         f: &Fields<'_, D>,
         materials: &M,
     ) {
-        let (kernels, domain) = (self.kernels, self.domain);
-        let pt = PairTerm::new(f, materials, kernels, self.laplacian_factor);
-        let fluid_velocity = &f.velocity[..self.neighbors.n_fluid()];
+        let pt = PairTerm::new(f, materials, self.kernels, self.laplacian_factor);
         let term = |i: usize, j: usize| {
-            let d = domain.min_image(f.positions[i] - f.positions[j]);
-            let r2 = d.norm_squared();
-            let k = kernels.at(r2);
-            let rate = if R::CONTINUITY {
-                continuity_term(i, j, fluid_velocity, d, k[0])
-            } else {
-                0.0
-            };
+            let (d, r2, k, rate) = self.pair(f, i, j, R::CONTINUITY);
             Some(R::of(rate, pt.force(i, j, d, r2, k)))
         };
         let (far, g) = (self.far_sums, self.body_acceleration);

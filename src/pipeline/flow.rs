@@ -108,7 +108,7 @@ impl SteadySpec {
 impl Default for SteadySpec {
     fn default() -> Self {
         Self {
-            tolerance: 1e-4,
+            tolerance: 1e-3,
             max_iterations: 20_000,
             restart: 30,
             augment: 3,
