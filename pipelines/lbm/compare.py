@@ -77,7 +77,8 @@ def run_porekit(pk, name, img_dir, out, threads, flags, timeout):
     if rc != 0:
         res["status"] = "mesh timeout" if rc == 124 else f"mesh failed (rc {rc})"
         return res
-    flow = [pk, "flow", scene, "-o", os.path.join(d, "flow"), "--axis", "x", "--tolerance", "1e-4",
+    # porekit's own default tolerance unless --porekit-flags sets one: what a user gets.
+    flow = [pk, "flow", scene, "-o", os.path.join(d, "flow"), "--axis", "x",
             "--threads", str(threads)] + shlex.split(flags)
     rc, t_flow, _ = sh(["timeout", str(timeout)] + flow, log)
     res.update({"flow_command": " ".join(flow), "flow_elapsed_seconds": t_flow, "flow_rc": rc,
