@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 /// Scene file format version written by this build.
 pub const SCENE_VERSION: u32 = 1;
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Scene<const D: usize> {
     pub particles: ParticleSet<D>,
     /// The simulation box (image extent plus buffers). Periodic along the flow axis always;

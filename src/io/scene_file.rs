@@ -67,31 +67,16 @@ const CORE_FIELDS: &[&str] = &["position", "kind", "normal", "surface_distance",
 
 /// `units` and `description` attributes of every per-particle dataset porekit writes; `{d}`
 /// stands for the dimension. A field without an entry here is refused by the writer.
+#[rustfmt::skip]
 const DATASET_DOCS: &[(&str, &str, &str)] = &[
     ("position", "m", "particle centre (N x dim)"),
     ("kind", "1", "particle kind (see the legend attribute)"),
-    (
-        "normal",
-        "1",
-        "outward unit normal of the solid surface at solid particles, zero at fluid ones (N x dim)",
-    ),
-    (
-        "surface_distance",
-        "m",
-        "signed distance to the grain surface, negative inside solid",
-    ),
+    ("normal", "1", "outward unit normal of the solid surface at solid particles, zero at fluid ones (N x dim)"),
+    ("surface_distance", "m", "signed distance to the grain surface, negative inside solid"),
     ("volume", "m^{d}", "particle volume"),
     ("velocity", "m/s", "particle velocity (N x dim)"),
-    (
-        "number_density",
-        "m^-{d}",
-        "particle number density (mass density = particle mass x number density)",
-    ),
-    (
-        "pressure",
-        "Pa",
-        "pressure from the equation of state (steady solver: the Stokes pressure, zero mean)",
-    ),
+    ("number_density", "m^-{d}", "particle number density (mass density = particle mass x number density)"),
+    ("pressure", "Pa", "pressure from the equation of state (steady solver: the Stokes pressure, zero mean)"),
     ("phase", "1", "fluid phase (see the legend attribute)"),
 ];
 
@@ -920,19 +905,14 @@ mod tests {
         }
     }
 
+    /// Equal scenes; the grid compared as [`Scene::voxel_grid`] gives it, since a scene
+    /// without one reads back with its default grid.
     fn assert_same<const D: usize>(a: &Scene<D>, b: &Scene<D>) {
-        assert_eq!(a.particles, b.particles);
-        assert_eq!(a.domain, b.domain);
-        assert_eq!(a.spacing, b.spacing);
-        assert_eq!(a.smoothing_length, b.smoothing_length);
-        assert_eq!(a.kernel, b.kernel);
-        assert_eq!(a.voxel_size, b.voxel_size);
-        assert_eq!(a.porosity, b.porosity);
-        assert_eq!(a.flow_axis, b.flow_axis);
-        assert_eq!(a.buffer_layers, b.buffer_layers);
-        assert_eq!(a.source, b.source);
-        assert_eq!(a.units, b.units);
-        assert_eq!(a.report, b.report);
+        let without_grid = |s: &Scene<D>| Scene {
+            grid: None,
+            ..s.clone()
+        };
+        assert_eq!(without_grid(a), without_grid(b));
         assert_eq!(a.voxel_grid(), b.voxel_grid());
     }
 

@@ -312,37 +312,15 @@ mod tests {
     /// *Kernel normalisation and lattice sums*), to 1e-4.
     #[test]
     fn lattice_sums_match_reference_table() {
+        // Sums at h/dx = 1.0, 1.2, 1.3, 1.5 and 2.0.
+        #[rustfmt::skip]
         let table: [(KernelKind, usize, [Real; 5]); 6] = [
-            (
-                KernelKind::WendlandC2,
-                2,
-                [1.0376, 1.0180, 1.0105, 1.0051, 1.0012],
-            ),
-            (
-                KernelKind::WendlandC2,
-                3,
-                [1.0338, 1.0175, 1.0095, 1.0031, 1.0005],
-            ),
-            (
-                KernelKind::Cubic,
-                2,
-                [1.0009, 0.9998, 0.9999, 1.0034, 1.0000],
-            ),
-            (
-                KernelKind::Cubic,
-                3,
-                [1.0000, 1.0008, 0.9973, 1.0018, 1.0001],
-            ),
-            (
-                KernelKind::Quintic,
-                2,
-                [1.0001, 0.9999, 1.0000, 1.0002, 1.0000],
-            ),
-            (
-                KernelKind::Quintic,
-                3,
-                [1.0000, 1.0000, 0.9999, 1.0001, 1.0000],
-            ),
+            (KernelKind::WendlandC2, 2, [1.0376, 1.0180, 1.0105, 1.0051, 1.0012]),
+            (KernelKind::WendlandC2, 3, [1.0338, 1.0175, 1.0095, 1.0031, 1.0005]),
+            (KernelKind::Cubic, 2, [1.0009, 0.9998, 0.9999, 1.0034, 1.0000]),
+            (KernelKind::Cubic, 3, [1.0000, 1.0008, 0.9973, 1.0018, 1.0001]),
+            (KernelKind::Quintic, 2, [1.0001, 0.9999, 1.0000, 1.0002, 1.0000]),
+            (KernelKind::Quintic, 3, [1.0000, 1.0000, 0.9999, 1.0001, 1.0000]),
         ];
         for (kind, dim, sums) in table {
             for (ratio, expect) in [1.0, 1.2, 1.3, 1.5, 2.0].into_iter().zip(sums) {

@@ -41,7 +41,7 @@ use crate::physics::momentum::{
 use crate::physics::wall::{extrapolate, WallState};
 use crate::physics::{lattice_laplacian_factor, lattice_number_density, PairKernels};
 use crate::scene::Scene;
-use crate::solvers::model::{Model, ModelSetup, ModelState, SinglePhase, TwoPhase};
+use crate::solvers::model::{ListRebuild, Model, ModelSetup, ModelState, SinglePhase, TwoPhase};
 use crate::solvers::params::{DensityMethod, FlowParams, TwoPhaseParams};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -332,8 +332,13 @@ impl<const D: usize, M: Model<D>> FlowSolver<D, M> {
         let nf = self.n_fluid;
         let all = CellList::new(&self.positions, &self.domain, radius)?;
         self.pairs = HalfList::from_cells(&all, &self.positions, nf);
-        self.model
-            .rebuild_lists(&self.positions, nf, &self.domain, radius, self.params.skin)?;
+        self.model.rebuild_lists(&ListRebuild {
+            positions: &self.positions,
+            n_fluid: nf,
+            domain: &self.domain,
+            radius,
+            skin: self.params.skin,
+        })?;
         self.wall_neighbors = NeighborList::cross(&fluid_cells, &self.positions[nf..], None);
         self.built_at.clear();
         self.built_at.extend_from_slice(&self.positions[..nf]);

@@ -30,6 +30,19 @@ impl<const D: usize> ModelSetup<'_, D> {
     }
 }
 
+/// Where the particles are when the integrator has rebuilt its pair lists: what a model
+/// rebuilds its own from.
+pub struct ListRebuild<'a, const D: usize> {
+    /// All particles, the fluid ones `0..n_fluid` first (renumbered).
+    pub positions: &'a [Vector<D>],
+    pub n_fluid: usize,
+    pub domain: &'a Domain<D>,
+    /// The integrator's pair radius (m).
+    pub radius: Real,
+    /// The integrator's list skin (m).
+    pub skin: Real,
+}
+
 /// The terms and state a fluid model adds to the integrator's step.
 pub trait Model<const D: usize>: Send + Sync + Sized {
     /// Mass of fluid particle `i` (kg).
@@ -39,16 +52,9 @@ pub trait Model<const D: usize>: Send + Sync + Sized {
     /// The EOS background pressure (Pa) that gives fluid at rest the total pressure
     /// `background_pressure`.
     fn eos_background(&self, background_pressure: Real) -> Real;
-    /// Rebuild the model's own pair lists, after the integrator rebuilt its own with
-    /// `radius` (m) and the fluid particles were renumbered.
-    fn rebuild_lists(
-        &mut self,
-        positions: &[Vector<D>],
-        n_fluid: usize,
-        domain: &Domain<D>,
-        radius: Real,
-        skin: Real,
-    ) -> Result<(), NeighborError>;
+    /// Rebuild the model's own pair lists, after the integrator rebuilt its own and the
+    /// fluid particles were renumbered.
+    fn rebuild_lists(&mut self, at: &ListRebuild<'_, D>) -> Result<(), NeighborError>;
     /// Renumber the per-fluid-particle state: new particle `k` is old particle `order[k]`.
     fn renumber(&mut self, order: &[u32]);
     /// The momentum sweep with this model's materials.
@@ -118,14 +124,7 @@ impl<const D: usize> Model<D> for SinglePhase {
         background_pressure
     }
 
-    fn rebuild_lists(
-        &mut self,
-        _: &[Vector<D>],
-        _: usize,
-        _: &Domain<D>,
-        _: Real,
-        _: Real,
-    ) -> Result<(), NeighborError> {
+    fn rebuild_lists(&mut self, _: &ListRebuild<'_, D>) -> Result<(), NeighborError> {
         Ok(())
     }
 
@@ -233,18 +232,11 @@ impl<const D: usize> Model<D> for TwoPhase<D> {
         background_pressure - self.calibration.bulk_virial
     }
 
-    fn rebuild_lists(
-        &mut self,
-        positions: &[Vector<D>],
-        n_fluid: usize,
-        domain: &Domain<D>,
-        radius: Real,
-        skin: Real,
-    ) -> Result<(), NeighborError> {
+    fn rebuild_lists(&mut self, at: &ListRebuild<'_, D>) -> Result<(), NeighborError> {
         // Fluid pairs only: the walls act through `adhesion`.
-        let reach = self.calibration.profile.cutoff + skin;
-        let far = CellList::new(&positions[..n_fluid], domain, reach)?;
-        self.far_pairs.list = HalfList::shell(&far, positions, n_fluid, radius);
+        let reach = self.calibration.profile.cutoff + at.skin;
+        let far = CellList::new(&at.positions[..at.n_fluid], at.domain, reach)?;
+        self.far_pairs.list = HalfList::shell(&far, at.positions, at.n_fluid, at.radius);
         Ok(())
     }
 

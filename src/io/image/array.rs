@@ -189,90 +189,81 @@ pub(super) fn read_hdf5(
     limit: &SizeLimit,
 ) -> Result<(Voxels, usize), IoError> {
     crate::io::crash_guard::reading(file, || {
-        read_hdf5_unguarded(file, dataset, shown, axes, limit)
-    })
-}
-
-fn read_hdf5_unguarded(
-    file: &Path,
-    dataset: Option<&str>,
-    shown: &Path,
-    axes: ArrayAxes,
-    limit: &SizeLimit,
-) -> Result<(Voxels, usize), IoError> {
-    use hdf5::types::{FloatSize, IntSize, TypeDescriptor as T};
-    if dataset.is_some_and(|d| d.trim().is_empty()) {
-        return Err(IoError::format(
-            shown,
-            "no dataset after `:` (expected FILE.h5:/path/to/dataset)",
-        ));
-    }
-    if !file.is_file() {
-        return Err(IoError::read(file, "no such file"));
-    }
-    let h5 = hdf5::File::open(file)
-        .map_err(|e| IoError::read(file, format!("not an HDF5 file ({e})")))?;
-    let name = match dataset {
-        Some(d) => d.to_string(),
-        None => only_volume(&h5, file)?,
-    };
-    let ds = h5
-        .dataset(&name)
-        .map_err(|e| IoError::format(file, format!("no dataset `{name}` ({e})")))?;
-    let shape = ds.shape();
-    let dtype = ds
-        .dtype()
-        .and_then(|t| t.to_descriptor())
-        .map_err(|e| IoError::format(file, format!("dataset `{name}`: unreadable type ({e})")))?;
-    let kind_size = match &dtype {
-        T::Boolean => Some(('b', 1)),
-        T::Unsigned(size) => Some(('u', *size as u64)),
-        T::Integer(size) => Some(('i', *size as u64)),
-        T::Float(size) => Some(('f', *size as u64)),
-        _ => None,
-    };
-    let in_dataset =
-        |e: IoError| IoError::format(file, format!("dataset `{name}`: {}", message(&e)));
-    if !(2..=3).contains(&shape.len()) || shape.contains(&0) {
-        return Err(in_dataset(IoError::format(
-            file,
-            format!("array has shape {shape:?}, expected 2 or 3 non-zero sizes"),
-        )));
-    }
-    if let Some(ty) = kind_size.and_then(|(k, n)| array_sample_type(k, n)) {
-        let dims: Vec<u64> = match axes {
-            ArrayAxes::Xyz => shape.iter().map(|&n| n as u64).collect(),
-            ArrayAxes::Zyx => shape.iter().rev().map(|&n| n as u64).collect(),
-        };
-        limit
-            .check_volume(file, &dims, ty, None)
-            .map_err(in_dataset)?;
-    }
-    crate::io::scene_file::check_storage(&ds, file, &name, None)?;
-    let read = |e: hdf5::Error| IoError::read(file, format!("dataset `{name}`: {e}"));
-    let samples = match dtype {
-        T::Boolean => Flat::Bool(ds.read_raw().map_err(read)?),
-        T::Unsigned(IntSize::U1) => Flat::U8(ds.read_raw().map_err(read)?),
-        T::Unsigned(IntSize::U2) => Flat::U16(ds.read_raw().map_err(read)?),
-        T::Unsigned(IntSize::U4) => Flat::U32(ds.read_raw().map_err(read)?),
-        T::Unsigned(IntSize::U8) => Flat::U64(ds.read_raw().map_err(read)?),
-        T::Integer(IntSize::U1) => Flat::I8(ds.read_raw().map_err(read)?),
-        T::Integer(IntSize::U2) => Flat::I16(ds.read_raw().map_err(read)?),
-        T::Integer(IntSize::U4) => Flat::I32(ds.read_raw().map_err(read)?),
-        T::Integer(IntSize::U8) => Flat::I64(ds.read_raw().map_err(read)?),
-        T::Float(FloatSize::U4) => Flat::F32(ds.read_raw().map_err(read)?),
-        T::Float(FloatSize::U8) => Flat::F64(ds.read_raw().map_err(read)?),
-        other => {
+        use hdf5::types::{FloatSize, IntSize, TypeDescriptor as T};
+        if dataset.is_some_and(|d| d.trim().is_empty()) {
             return Err(IoError::format(
-                file,
-                format!("dataset `{name}` has type {other}, expected bool, an integer or a float"),
-            ))
+                shown,
+                "no dataset after `:` (expected FILE.h5:/path/to/dataset)",
+            ));
         }
-    };
-    // HDF5 stores C order.
-    samples
-        .into_array(&shape, false, axes, file)
-        .map_err(|e| IoError::format(file, format!("dataset `{name}`: {}", message(&e))))
+        if !file.is_file() {
+            return Err(IoError::read(file, "no such file"));
+        }
+        let h5 = hdf5::File::open(file)
+            .map_err(|e| IoError::read(file, format!("not an HDF5 file ({e})")))?;
+        let name = match dataset {
+            Some(d) => d.to_string(),
+            None => only_volume(&h5, file)?,
+        };
+        let ds = h5
+            .dataset(&name)
+            .map_err(|e| IoError::format(file, format!("no dataset `{name}` ({e})")))?;
+        let shape = ds.shape();
+        let dtype = ds.dtype().and_then(|t| t.to_descriptor()).map_err(|e| {
+            IoError::format(file, format!("dataset `{name}`: unreadable type ({e})"))
+        })?;
+        let kind_size = match &dtype {
+            T::Boolean => Some(('b', 1)),
+            T::Unsigned(size) => Some(('u', *size as u64)),
+            T::Integer(size) => Some(('i', *size as u64)),
+            T::Float(size) => Some(('f', *size as u64)),
+            _ => None,
+        };
+        let in_dataset =
+            |e: IoError| IoError::format(file, format!("dataset `{name}`: {}", message(&e)));
+        if !(2..=3).contains(&shape.len()) || shape.contains(&0) {
+            return Err(in_dataset(IoError::format(
+                file,
+                format!("array has shape {shape:?}, expected 2 or 3 non-zero sizes"),
+            )));
+        }
+        if let Some(ty) = kind_size.and_then(|(k, n)| array_sample_type(k, n)) {
+            let dims: Vec<u64> = match axes {
+                ArrayAxes::Xyz => shape.iter().map(|&n| n as u64).collect(),
+                ArrayAxes::Zyx => shape.iter().rev().map(|&n| n as u64).collect(),
+            };
+            limit
+                .check_volume(file, &dims, ty, None)
+                .map_err(in_dataset)?;
+        }
+        crate::io::scene_file::check_storage(&ds, file, &name, None)?;
+        let read = |e: hdf5::Error| IoError::read(file, format!("dataset `{name}`: {e}"));
+        let samples = match dtype {
+            T::Boolean => Flat::Bool(ds.read_raw().map_err(read)?),
+            T::Unsigned(IntSize::U1) => Flat::U8(ds.read_raw().map_err(read)?),
+            T::Unsigned(IntSize::U2) => Flat::U16(ds.read_raw().map_err(read)?),
+            T::Unsigned(IntSize::U4) => Flat::U32(ds.read_raw().map_err(read)?),
+            T::Unsigned(IntSize::U8) => Flat::U64(ds.read_raw().map_err(read)?),
+            T::Integer(IntSize::U1) => Flat::I8(ds.read_raw().map_err(read)?),
+            T::Integer(IntSize::U2) => Flat::I16(ds.read_raw().map_err(read)?),
+            T::Integer(IntSize::U4) => Flat::I32(ds.read_raw().map_err(read)?),
+            T::Integer(IntSize::U8) => Flat::I64(ds.read_raw().map_err(read)?),
+            T::Float(FloatSize::U4) => Flat::F32(ds.read_raw().map_err(read)?),
+            T::Float(FloatSize::U8) => Flat::F64(ds.read_raw().map_err(read)?),
+            other => {
+                return Err(IoError::format(
+                    file,
+                    format!(
+                        "dataset `{name}` has type {other}, expected bool, an integer or a float"
+                    ),
+                ))
+            }
+        };
+        // HDF5 stores C order.
+        samples
+            .into_array(&shape, false, axes, file)
+            .map_err(|e| IoError::format(file, format!("dataset `{name}`: {}", message(&e))))
+    })
 }
 
 fn message(e: &IoError) -> String {
