@@ -140,9 +140,6 @@ impl<const D: usize> StokesSystem<D> {
             lattice_laplacian_factor(scene.kernel, scene.smoothing_length, scene.spacing, D);
         let pressure_coefficient = 1.0 / (mass * n0 * n0);
         let viscous_coefficient = 2.0 * viscosity / (laplacian * mass * n0 * n0);
-        let stabilisation_coefficient =
-            pressure_coefficient * stabilisation * scene.spacing * scene.spacing / viscosity * 2.0
-                / laplacian;
         let kernels = PairKernels::new(&kernel);
         let coefficients = [pressure_coefficient, viscous_coefficient];
         let pair_geometry = pair_geometry(&pairs, &positions, &domain, &kernels, coefficients);
@@ -190,7 +187,9 @@ impl<const D: usize> StokesSystem<D> {
             density,
             rest_number_density: n0,
             pressure_coefficient,
-            stabilisation_ratio: stabilisation_coefficient / viscous_coefficient,
+            // `c_p tau (2/L)` over `c_v = c_p 2 mu / L`, with `tau = alpha dx^2 / mu`.
+            stabilisation_ratio: stabilisation * scene.spacing * scene.spacing
+                / (viscosity * viscosity),
             velocity_scale: Vec::new(),
             pressure_scale: Vec::new(),
             fields: vec![(Vector::<D>::zeros(), 0.0); nf + p.n_solid()],
