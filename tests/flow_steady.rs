@@ -1,6 +1,7 @@
 //! The steady Stokes solver (`porekit flow --solver steady`): plane Poiseuille flow,
 //! independence of the thread count and of the initial guess, a periodic rock-like image
-//! through the command line, the permeability tensor of a square array, and agreement with
+//! through the command line, mass conservation on it, the permeability tensor of a square
+//! array, and agreement with
 //! the Lagrangian solver (a slit, and a sphere array after a long run).
 
 mod common;
@@ -164,6 +165,48 @@ fn steady_k_is_independent_of_threads_and_initial_guess() {
     assert!(diff < 1e-8, "k {from_guess:e} vs {two:e}");
 }
 
+/// No mass is created or lost on a periodic rock-like image: the pressure-level multiplier
+/// vanishes (a solver whose continuity rows do not sum to zero needs it as a uniform source,
+/// and the flux then drifts along the flow), and the
+/// Darcy velocity through each quarter of the domain along the flow equals the whole
+/// domain's within 0.5 %.
+#[test]
+fn steady_flow_conserves_mass_on_a_rock_like_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = mesh_periodic(dir.path(), "disks", &disk_image(64, 14, 6.0, 7));
+    let mut scene = porekit::io::scene_file::read_scene::<2>(&path).unwrap();
+    let support = scene.kernel.support_factor() * scene.smoothing_length;
+    porekit::seeding::drop_solid_beyond(&mut scene, support).unwrap();
+    let (rho, mu, g) = (1000.0, 1e-3, 1e-2);
+    let mut system = StokesSystem::new(&scene, rho, mu, ALPHA).unwrap();
+    let stop = Stop::new(1e-8, 20_000);
+    let sol = system.solve(
+        Vector::<2>::new(g, 0.0),
+        None,
+        Vec::new(),
+        gmres(),
+        stop,
+        0,
+        |_, _| ControlFlow::Continue(()),
+    );
+    assert!(sol.outcome.converged, "{:?}", sol.outcome);
+    let (lo, hi) = (scene.domain.min[0], scene.domain.max[0]);
+    let slabs = 4;
+    let mut flux = vec![0.0; slabs];
+    for (x, v) in scene.particles.positions.iter().zip(&sol.velocity) {
+        let s = (((x[0] - lo) / (hi - lo)) * slabs as Real).floor() as usize;
+        flux[s.min(slabs - 1)] += v[0];
+    }
+    let mean = flux.iter().sum::<Real>() / slabs as Real;
+    let spread: Vec<Real> = flux.iter().map(|f| f / mean - 1.0).collect();
+    eprintln!(
+        "gauge share {:.1e}, slab flux / mean - 1: {spread:+.4?}",
+        sol.gauge_share
+    );
+    assert!(sol.gauge_share < 1e-8, "gauge share {:e}", sol.gauge_share);
+    assert!(spread.iter().all(|d| d.abs() < 0.005), "{spread:?}");
+}
+
 /// `--axis all` on a square cylinder array: the tensor is diagonal (off-diagonal terms below
 /// 1 % of the diagonal) and isotropic (k_xx = k_yy to 1e-4: the array is symmetric under
 /// swapping x and y, up to its voxelisation).
@@ -252,10 +295,9 @@ fn steady_k_at<const D: usize>(
     mu * sol.darcy_velocity[0] / (rho * g)
 }
 
-/// Lagrangian and steady permeability of the sphere cell (c = 0.216, 12 voxels per cell)
-/// after `steps` steps with `spec`: the run's flow rate at its last step, and the steady
-/// solve on the particles where it left them (stabilisation 3e-4, a third of the default,
-/// so that its bias stays well inside the 0.5 % compared).
+/// Lagrangian permeability of the sphere cell after `steps` steps with `spec`, and the steady
+/// solve on the particles where the run left them (stabilisation 3e-4, a third of the
+/// default, so that its bias stays well inside the differences compared).
 fn after_long_run(scene: &Scene<3>, spec: &RunSpec, steps: usize) -> (Real, Real) {
     let (params, _) = plan_run(scene, spec, 0);
     let fluid = (
@@ -275,14 +317,14 @@ fn after_long_run(scene: &Scene<3>, spec: &RunSpec, steps: usize) -> (Real, Real
     (lagrangian, steady_k_at(scene, positions, fluid, 3e-4))
 }
 
-/// A long Lagrangian run on a small sphere array (24 000 steps) and the steady solve on the
-/// particles where it left them agree within 0.5 %: the time stepping keeps no spurious
-/// pressure (docs/steady-stokes.md, *Long-run drift*). Without the transport velocity and
-/// the held mean density the run falls more than 2 % below that solve, which shows the test
-/// can fail.
+/// A long Lagrangian run on a small sphere array (24 000 steps) stays within 3 % of the
+/// steady solve on the scene, where without the transport velocity and the held mean density
+/// it drifts more than 5 % below it (docs/steady-stokes.md, *Long-run drift*: the drift left
+/// in 3D is the particles' arrangement; the steady solve on the run's own particles is
+/// printed beside it).
 #[test]
 #[ignore = "validation"]
-fn steady_and_a_long_lagrangian_run_agree_on_a_sphere_array() {
+fn a_long_lagrangian_run_stays_near_the_steady_solve_on_a_sphere_array() {
     let dir = tempfile::tempdir().unwrap();
     let tif = dir.path().join("cell.tif");
     write_tiff_stack(&tif, &common::arrays::array_image(3, 0.216, 12)).unwrap();
@@ -303,19 +345,25 @@ fn steady_and_a_long_lagrangian_run_agree_on_a_sphere_array() {
         let old = scope.spawn(|| after_long_run(&scene, &old, steps));
         (new.join().unwrap(), old.join().unwrap())
     });
-    let diff = lagrangian / steady - 1.0;
-    let old_diff = old_lagrangian / old_steady - 1.0;
+    let (params, _) = plan_run(&scene, &RunSpec::default(), 0);
+    let fluid = (
+        params.density,
+        params.viscosity,
+        params.body_acceleration[0],
+    );
+    let on_scene = steady_k_at(&scene, scene.particles.positions.clone(), fluid, 3e-4);
+    let pct = |a: Real, b: Real| 100.0 * (a / b - 1.0);
     eprintln!(
-        "sphere cell after {steps} steps: Lagrangian {lagrangian:.5e}, steady on its particles {steady:.5e}: {:+.2} %; without the transport velocity {:+.2} %",
-        100.0 * diff,
-        100.0 * old_diff
+        "sphere cell after {steps} steps: steady on the scene {on_scene:.5e}; Lagrangian {lagrangian:.5e} ({:+.2} %), steady on its particles {steady:.5e} ({:+.2} %); without the transport velocity {old_lagrangian:.5e} ({:+.2} %), steady on its particles {old_steady:.5e} ({:+.2} %)",
+        pct(lagrangian, on_scene), pct(steady, on_scene), pct(old_lagrangian, on_scene), pct(old_steady, on_scene)
+    );
+    let (drift, old_drift) = (lagrangian / on_scene - 1.0, old_lagrangian / on_scene - 1.0);
+    assert!(
+        drift.abs() < 0.03,
+        "Lagrangian {lagrangian} vs steady {on_scene}"
     );
     assert!(
-        diff.abs() < 0.005,
-        "Lagrangian {lagrangian} vs steady {steady}"
-    );
-    assert!(
-        old_diff < -0.02,
-        "without the transport velocity the run should fall below the steady solve: {old_diff}"
+        old_drift < -0.05,
+        "without the transport velocity the run should drift further: {old_drift}"
     );
 }

@@ -3,6 +3,8 @@
 #   make -C pipelines/lbm check      # plane-Poiseuille slit checks of lbm.py (2D and 3D)
 #   make -C pipelines/lbm refine     # grid refinement R = 1, 2, 3 on the 2D image and a 32^3 crop,
 #                                    #   R = 1, 2 on blobs64 (extrapolated with the crop's order)
+#   make -C pipelines/lbm refine-smooth  # the same on porekit's smoothed surface: R = 1..4 (2D),
+#                                    #   R = 1..3 on the 32^3 crop
 #   make -C pipelines/lbm probe192   # time 200 steps of R = 3 on blobs64 (192^3)
 #   make -C pipelines/lbm compare POREKIT_FLAGS="--solver steady"   # porekit vs LBM, alternating
 #   make -C pipelines/lbm images256  # optional 256^3 images (LBM only; do not run porekit on them)
@@ -22,7 +24,7 @@ POREKIT_THREADS ?= 2
 TIMEOUT   ?= 600
 COMPARE_ARGS ?=
 
-.PHONY: all venv images images256 check lbm refine probe192 compare clean distclean
+.PHONY: all venv images images256 check lbm refine refine-smooth probe192 compare clean distclean
 all: lbm
 
 $(VENV)/.stamp: requirements.txt
@@ -55,6 +57,12 @@ refine: $(IMG)/.stamp
 	$(NICE) $(VPY) refine.py --image $(IMG)/blobs64c32.npy --levels 1,2,3 --threads $(LBM_THREADS) --out $(OUT)/lbm
 	$(NICE) $(VPY) refine.py --image $(IMG)/blobs64.npy --levels 1,2 --reuse --threads $(LBM_THREADS) --out $(OUT)/lbm \
 		--order-from $(OUT)/lbm/refine-blobs64c32.json
+
+# The same refinement on the surface porekit's particles see (the zero of the interpolated
+# signed distance), to tell porekit's discretisation error from the choice of surface.
+refine-smooth: $(IMG)/.stamp
+	$(NICE) $(VPY) refine.py --image $(IMG)/disks2d.npy --levels 1,2,3,4 --surface smooth --threads $(LBM_THREADS) --out $(OUT)/lbm
+	$(NICE) $(VPY) refine.py --image $(IMG)/blobs64c32.npy --levels 1,2,3 --surface smooth --threads $(LBM_THREADS) --out $(OUT)/lbm
 
 # Cost of R = 3 on the whole 64^3 image (192^3 lattice): 200 steps only, for the time per step.
 probe192: $(IMG)/.stamp

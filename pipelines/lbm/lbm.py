@@ -36,13 +36,33 @@ def load_pore(path):
     return a == 0
 
 
-def refine(pore, r):
-    """Split every voxel into r^D voxels."""
+def refine(pore, r, surface="staircase"):
+    """Refine the image r-fold along each axis. `staircase` splits every voxel into r^D
+    voxels (the voxel geometry); `smooth` types every fine cell by the sign of the multilinear
+    interpolant of the periodic signed distance at the fine cell's centre, the surface that
+    `porekit mesh` places its particles against."""
     if r == 1:
         return pore
+    if surface == "smooth":
+        from scipy import ndimage
+        sd = signed_distance(pore)
+        axes = [(np.arange(n * r) + 0.5) / r - 0.5 for n in pore.shape]
+        coords = np.meshgrid(*axes, indexing="ij")
+        return ndimage.map_coordinates(sd, coords, order=1, mode="grid-wrap") > 0.0
     for ax in range(pore.ndim):
         pore = np.repeat(pore, r, axis=ax)
     return pore
+
+
+def signed_distance(pore):
+    """Periodic signed distance in voxels, positive in the pore, with the zero level half a
+    voxel from the centres of the boundary voxels (the convention of `porekit mesh`)."""
+    from scipy import ndimage
+    tiled = np.tile(pore, (3,) * pore.ndim)
+    centre = tuple(slice(n, 2 * n) for n in pore.shape)
+    to_solid = ndimage.distance_transform_edt(tiled)[centre]
+    to_pore = ndimage.distance_transform_edt(~tiled)[centre]
+    return np.where(pore, to_solid - 0.5, -(to_pore - 0.5))
 
 
 def slit(width, dim, length=4, solid_rows=2):
@@ -228,8 +248,8 @@ class LBM:
 
 
 def run(pore, tau=1.0, g=None, tol=1e-7, check=500, max_steps=2_000_000, threads=1, refine_r=1,
-        magic=3.0 / 16.0, verbose=True, min_checks=3):
-    pore = refine(pore, refine_r)
+        magic=3.0 / 16.0, verbose=True, min_checks=3, surface="staircase"):
+    pore = refine(pore, refine_r, surface)
     if g is None:
         g = 1e-6 / refine_r ** 3  # same Reynolds number at every refinement
     t0 = time.perf_counter()
@@ -263,6 +283,7 @@ def run(pore, tau=1.0, g=None, tol=1e-7, check=500, max_steps=2_000_000, threads
     return {
         "shape": list(pore.shape),
         "refine": refine_r,
+        "surface": surface,
         "porosity": float(pore.mean()),
         "stencil": f"D{pore.ndim}Q{sim.q}",
         "collision": "TRT",
@@ -299,6 +320,9 @@ def main(argv=None):
     p.add_argument("--slit", type=int, help="plane Poiseuille check with this channel width (voxels)")
     p.add_argument("--dim", type=int, default=3, help="dimension of the slit check")
     p.add_argument("--refine", type=int, default=1, help="split every voxel into R^D (reports k in original voxel^2)")
+    p.add_argument("--surface", choices=["staircase", "smooth"], default="staircase",
+                   help="how --refine resolves the voxel boundary: split voxels (staircase) or the "
+                        "zero of the interpolated signed distance (smooth, porekit's surface)")
     p.add_argument("--tau", type=float, default=1.0, help="relaxation time of the even moments (nu = (tau-1/2)/3)")
     p.add_argument("--magic", type=float, default=3.0 / 16.0, help="TRT magic parameter")
     p.add_argument("--g", type=float, default=None, help="body force (lattice units); default 1e-6/R^3")
@@ -325,7 +349,7 @@ def main(argv=None):
     print(f"{name}: shape {pore.shape}, porosity {pore.mean():.4f}, refine {a.refine}, tau {a.tau}, "
           f"threads {a.threads}", flush=True)
     res = run(pore, tau=a.tau, g=a.g, tol=a.tol, check=a.check, max_steps=a.max_steps, threads=a.threads,
-              refine_r=a.refine, magic=a.magic, verbose=not a.quiet)
+              refine_r=a.refine, magic=a.magic, verbose=not a.quiet, surface=a.surface)
     res["image"] = name
     if a.crop:
         res["crop"] = a.crop

@@ -12,7 +12,9 @@ If the differences change sign (no monotone convergence) no order is fitted and 
 finest level.
 
     python refine.py --image out/images/blobs64c32.npy --levels 1,2,3 [--threads 1] [--out out/lbm]
-Writes OUT/refine-NAME.json and OUT/NAME_rR.json for each level.
+Writes OUT/refine-NAME.json and OUT/NAME_rR.json for each level. With --surface smooth the
+fine cells are typed by the interpolated signed distance (the surface `porekit mesh` relaxes
+its particles onto) instead of split voxels; the files are then named NAME_smooth*.
 """
 import argparse
 import datetime
@@ -71,7 +73,7 @@ def extrapolate(levels, order=None):
             out["k_extrapolated"] = d[3] - (d[2] - d[3]) * b / (a - b)
             out["method"] = "three-level fit k = k0 + C R^-p (R = 1, 2, 3)"
         else:
-            out["k_extrapolated"] = d[3]
+            out["k_extrapolated"] = d[max(d)]
             out["method"] = "no monotone convergence: finest level"
     elif len(d) >= 2 and 2 in d:
         out["k_extrapolated"] = 2 * d[2] - d[1] if 1 in d else d[2]
@@ -85,6 +87,8 @@ def main():
     p.add_argument("--levels", default="1,2,3")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--tau", type=float, default=1.0)
+    p.add_argument("--surface", choices=["staircase", "smooth"], default="staircase",
+                   help="how the refined grid resolves the voxel boundary (see lbm.py --surface)")
     p.add_argument("--out", default="out/lbm")
     p.add_argument("--reuse", action="store_true", help="reuse OUT/NAME_rR.json where present")
     p.add_argument("--order", type=float, default=None,
@@ -92,6 +96,8 @@ def main():
     p.add_argument("--order-from", default=None, help="take --order from this refine-*.json (observed_order)")
     a = p.parse_args()
     name = os.path.splitext(os.path.basename(a.image))[0]
+    if a.surface == "smooth":
+        name += "_smooth"
     os.makedirs(a.out, exist_ok=True)
     pore = lbm.load_pore(a.image)
     levels = []
@@ -101,7 +107,7 @@ def main():
             r = json.load(open(js))
         else:
             print(f"{name} R={R}: lattice {tuple(s * R for s in pore.shape)}", flush=True)
-            r = lbm.run(pore, tau=a.tau, threads=a.threads, refine_r=R, verbose=True)
+            r = lbm.run(pore, tau=a.tau, threads=a.threads, refine_r=R, verbose=True, surface=a.surface)
             r["image"] = name
             json.dump(r, open(js, "w"), indent=1)
         print(f"{name} R={R}: k = {r['k_voxel2']:.6g} voxel^2, steps {r['steps']}, wall {r['wall_seconds']:.1f} s, "
@@ -113,7 +119,7 @@ def main():
     ex = extrapolate([(r["refine"], r["k_voxel2"]) for r in levels], order)
     if a.order_from:
         ex["order_from"] = os.path.basename(a.order_from)
-    res = {"image": name, "date": datetime.datetime.now().isoformat(timespec="seconds"),
+    res = {"image": name, "surface": a.surface, "date": datetime.datetime.now().isoformat(timespec="seconds"),
            "levels": [{k: r[k] for k in ("refine", "shape", "k_voxel2", "steps", "wall_seconds", "loop_seconds",
                                           "setup_seconds", "mlups", "converged", "g", "tau", "threads")}
                       for r in levels]}

@@ -6,8 +6,8 @@
 //! equations is solved directly, as a linear system in the fluid velocities `v` and pressures
 //! `p` (`physics::momentum` without inertia, and the continuity equation `dn_i/dt = 0`):
 //!
-//! `0 = (1/m) [-sum_j (p_i + p_j)/n0^2 grad_i W_ij + (2/L) sum_j mu F_ij/n0^2 (v_i - v_j)] + g`
-//! `0 = sum_j (v_i - v_j) . grad_i W_ij`
+//! `0 = (1/m) [-sum_j (p_j - p_i)/n0^2 grad_i W_ij + (2/L) sum_j mu F_ij/n0^2 (v_i - v_j)] + g`
+//! `0 = G^T v`, the transpose of that pressure gradient `G`
 //!
 //! with `F_ij` the Morris viscous factor, `L` its lattice consistency factor, and the walls'
 //! velocity and pressure extrapolated from the fluid as in `physics::wall` (the body force's
@@ -15,10 +15,18 @@
 //! incompressible limit of the weakly compressible scheme, whose steady densities differ from
 //! `n0` by the tolerated 1 %.
 //!
-//! The pressure is fixed up to modes the symmetric SPH gradient does not see (the constant on
-//! a lattice); a Lagrange multiplier `lambda` on the continuity rows with the constraint
-//! `sum_i p_i / sqrt(S_i) = 0` makes the system regular whether or not the mode is exactly
-//! null, and the solver reports `lambda`'s share of the continuity rows. The system is
+//! Away from walls on a lattice (`sum_j grad_i W_ij = 0`) both rows are those of the
+//! Lagrangian scheme. Elsewhere they are chosen so the system is compatible. The
+//! difference-form gradient exerts no force for a constant pressure, including the
+//! extrapolated wall pressure. Its transpose gives a fluid pair the mass flux
+//! `(v_i + v_j) . grad_i W_ij`, antisymmetric in the pair. A wall pair gives the fluid
+//! particle `v_i . grad_i W_iw`, and the fluid the wall's pressure comes from gives it back in
+//! the proportions of the extrapolation. So the continuity rows sum to zero: no mass is
+//! created or lost, whatever the arrangement, and the constant pressure is an exact null mode
+//! on both sides. The pressure stabilisation takes the same form (a diffusive pair flux, the
+//! wall's share handed back). A Lagrange multiplier `lambda` on the continuity rows, with the
+//! constraint `sum_i p_i / sqrt(S_i) = 0`, fixes the pressure level; `lambda` vanishes at the
+//! solution, and the solver reports its share of the continuity rows. The system is
 //! scaled symmetrically by the inverse square roots of the viscous diagonal and of a diagonal
 //! estimate `S` of the pressure Schur complement, then solved by a Krylov method
 //! (`solvers::krylov`) over the half pair list, with each pair's kernel gradient and viscous factor computed once
@@ -64,6 +72,14 @@ pub struct StokesSystem<const D: usize> {
     wall_weights: Vec<Real>,
     /// `sum_f a_wf (x_w - x_f)` per wall: times `rho g` it is the hydrostatic wall pressure.
     wall_lever: Vec<Vector<D>>,
+    /// Per entry of `wall_neighbors`: the pair geometry of the fluid particle with that wall.
+    wall_geometry: Vec<PairGeometry<D>>,
+    /// The transpose of `wall_neighbors`: per fluid particle, `(wall, entry)` of every wall
+    /// that extrapolates from it.
+    fluid_walls: Csr<(u32, u32)>,
+    /// Scratch: per wall, the sum of its pairs' continuity terms (mass flux and pressure
+    /// stabilisation), handed back to the fluid it extrapolates from.
+    wall_flux: Vec<Real>,
     density: Real,
     /// Rest number density (1/m^D).
     rest_number_density: Real,
@@ -174,6 +190,25 @@ impl<const D: usize> StokesSystem<D> {
                 }
                 *lever = l;
             });
+        let (positions_ref, kernels_ref) = (&positions, &kernels);
+        let wall_geometry = (0..p.n_solid())
+            .into_par_iter()
+            .flat_map_iter(|w| {
+                let (positions, kernels) = (positions_ref, kernels_ref);
+                let xw = positions[nf + w];
+                wall_neighbors.of(w).iter().map(move |&f| {
+                    let d = domain.min_image(positions[f as usize] - xw);
+                    let r2 = d.norm_squared();
+                    let [dw_r, visc] = if r2 < radius * radius {
+                        kernels.at(r2)
+                    } else {
+                        [0.0, 0.0]
+                    };
+                    PairGeometry::new(pressure_coefficient * dw_r * d, viscous_coefficient * visc)
+                })
+            })
+            .collect();
+        let fluid_walls = Csr::transpose(&wall_neighbors, nf);
         let mut system = Self {
             n_fluid: nf,
             domain,
@@ -184,6 +219,9 @@ impl<const D: usize> StokesSystem<D> {
             wall_neighbors,
             wall_weights,
             wall_lever,
+            wall_geometry,
+            fluid_walls,
+            wall_flux: vec![0.0; p.n_solid()],
             density,
             rest_number_density: n0,
             pressure_coefficient,
@@ -284,35 +322,59 @@ impl<const D: usize> StokesSystem<D> {
                 *pw = p;
                 *vw = v;
             });
-        let geometry = &self.pair_geometry;
         let fields = &self.fields;
         let ratio = self.stabilisation_ratio;
-        // The rows of `i` and of `j` from one pair, with `g = c_p grad_i W_ij` and
-        // `visc = c_v F_ij`. `vj_continuity` is the partner's velocity in the continuity row,
-        // where walls are at rest; their extrapolated velocity enters the viscous term only.
-        // The continuity row carries `-c_p`, so the coupling blocks are each other's
-        // transpose (exactly so away from walls) and the system is symmetric there; its
-        // symmetric part (continuity) and antisymmetric part (stabilisation) add into one
-        // scalar per row.
-        let pair = |i: usize, j: usize, k: usize, vj_continuity: Vector<D>| {
+        // Each wall's pair terms in the continuity rows (below), summed, to be handed back to
+        // the fluid it extrapolates from: the transpose of the extrapolation.
+        let wall_geometry = &self.wall_geometry;
+        self.wall_flux
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(w, flux)| {
+                let (lo, hi) = (wn.offsets[w], wn.offsets[w + 1]);
+                let pw = fields[nf + w].1;
+                *flux = (lo..hi)
+                    .map(|e| {
+                        let (g, visc) = wall_geometry[e].get();
+                        let (vf, pf) = fields[wn.indices[e] as usize];
+                        vf.dot(&g) - ratio * visc * (pf - pw)
+                    })
+                    .sum();
+            });
+        let geometry = &self.pair_geometry;
+        // One fluid pair's share of both particles' rows, with `g = c_p grad_i W_ij` and
+        // `visc = c_v F_ij`. The pressure force is the difference form, on which a constant
+        // pressure exerts none; the continuity rows hold the transpose of the pressure
+        // gradient, `(v_i + v_j) . g` for a fluid pair, antisymmetric in the pair, and the
+        // pressure stabilisation as a diffusive flux.
+        let fluid_pair = |i: usize, j: usize, k: usize| {
             let (g, visc) = geometry[k].get();
             let ((vi, pi), (vj, pj)) = (fields[i], fields[j]);
-            let continuity = -(vi - vj_continuity).dot(&g);
-            let stabilisation = -ratio * visc * (pi - pj);
-            let momentum = -(pi + pj) * g + visc * (vi - vj);
+            let pressure = (pi - pj) * g;
+            let viscous = visc * (vi - vj);
+            let flux = (vi + vj).dot(&g) - ratio * visc * (pi - pj);
             (
                 Rows {
-                    momentum,
-                    continuity: continuity + stabilisation,
+                    momentum: pressure + viscous,
+                    continuity: flux,
                 },
                 Rows {
-                    momentum: -momentum,
-                    continuity: continuity - stabilisation,
+                    momentum: pressure - viscous,
+                    continuity: -flux,
                 },
             )
         };
-        let fluid_pair = |i: usize, j: usize, k: usize| pair(i, j, k, fields[j].0);
-        let wall_pair = |i: usize, j: usize, k: usize| pair(i, j, k, Vector::<D>::zeros()).0;
+        // A wall pair's continuity term goes to the fluid particle, and is taken back from
+        // the fluid the wall's pressure is extrapolated from (`wall_flux`), so no mass is
+        // created or lost at walls and the rows sum to zero over any arrangement.
+        let wall_pair = |i: usize, j: usize, k: usize| {
+            let (g, visc) = geometry[k].get();
+            let ((vi, pi), (vj, pj)) = (fields[i], fields[j]);
+            Rows {
+                momentum: (pi - pj) * g + visc * (vi - vj),
+                continuity: vi.dot(&g) - ratio * visc * (pi - pj),
+            }
+        };
         let g_body = if with_source {
             self.body_acceleration
         } else {
@@ -331,11 +393,20 @@ impl<const D: usize> StokesSystem<D> {
                     row[a] = s * (t.momentum[a] + g_body[a]);
                 }
             });
+        let (fluid_walls, wall_flux) = (&self.fluid_walls, &self.wall_flux);
         continuity_rows
             .par_iter_mut()
             .zip(&self.sums)
             .zip(ps)
-            .for_each(|((row, t), s)| *row = s * t.continuity + lambda * lambda_scale);
+            .enumerate()
+            .for_each(|(f, ((row, t), s))| {
+                let returned: Real = fluid_walls
+                    .of(f)
+                    .iter()
+                    .map(|&(w, e)| ww[e as usize] * wall_flux[w as usize])
+                    .sum();
+                *row = s * (t.continuity - returned) + lambda * lambda_scale;
+            });
         let pressures = &y[D * nf..(D + 1) * nf];
         gauge_row[0] = lambda_scale * krylov::sum(pressures);
     }
@@ -515,6 +586,42 @@ fn pair_geometry<const D: usize>(
             })
         })
         .collect()
+}
+
+/// Compressed rows: the items of row `r` are `items[offsets[r]..offsets[r + 1]]`.
+struct Csr<T> {
+    offsets: Vec<usize>,
+    items: Vec<T>,
+}
+
+impl<T> Csr<T> {
+    fn of(&self, row: usize) -> &[T] {
+        &self.items[self.offsets[row]..self.offsets[row + 1]]
+    }
+}
+
+impl Csr<(u32, u32)> {
+    /// Per fluid particle, `(wall, entry)` for every entry of `walls` (fluid neighbours per
+    /// wall) that names it, walls in increasing order.
+    fn transpose(walls: &NeighborList, n_fluid: usize) -> Self {
+        let mut offsets = vec![0usize; n_fluid + 1];
+        for &f in &walls.indices {
+            offsets[f as usize + 1] += 1;
+        }
+        for r in 0..n_fluid {
+            offsets[r + 1] += offsets[r];
+        }
+        let mut next = offsets.clone();
+        let mut items = vec![(0u32, 0u32); walls.indices.len()];
+        for w in 0..walls.offsets.len() - 1 {
+            for e in walls.offsets[w]..walls.offsets[w + 1] {
+                let f = walls.indices[e] as usize;
+                items[next[f]] = (w as u32, e as u32);
+                next[f] += 1;
+            }
+        }
+        Self { offsets, items }
+    }
 }
 
 /// The system's linear part as an operator for the Krylov methods.
