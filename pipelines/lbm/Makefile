@@ -5,6 +5,8 @@
 #                                    #   R = 1, 2 on blobs64 (extrapolated with the crop's order)
 #   make -C pipelines/lbm refine-smooth  # the same on porekit's smoothed surface: R = 1..4 (2D),
 #                                    #   R = 1..3 on the 32^3 crop
+#   make -C pipelines/lbm resolution     # porekit at 1, 4, 9, 16 particles per pixel (2D disks)
+#                                    #   and 1, 8, 27 per voxel and h/dx 1.0-1.5 (32^3 crop), beside the refined LBM
 #   make -C pipelines/lbm probe192   # time 200 steps of R = 3 on blobs64 (192^3)
 #   make -C pipelines/lbm compare POREKIT_FLAGS="--solver steady"   # porekit vs LBM, alternating
 #   make -C pipelines/lbm images256  # optional 256^3 images (LBM only; do not run porekit on them)
@@ -24,7 +26,7 @@ POREKIT_THREADS ?= 2
 TIMEOUT   ?= 600
 COMPARE_ARGS ?=
 
-.PHONY: all venv images images256 check lbm refine refine-smooth probe192 compare clean distclean
+.PHONY: all venv images images256 check lbm refine refine-smooth resolution probe192 compare clean distclean
 all: lbm
 
 $(VENV)/.stamp: requirements.txt
@@ -63,6 +65,13 @@ refine: $(IMG)/.stamp
 refine-smooth: $(IMG)/.stamp
 	$(NICE) $(VPY) refine.py --image $(IMG)/disks2d.npy --levels 1,2,3,4 --surface smooth --threads $(LBM_THREADS) --out $(OUT)/lbm
 	$(NICE) $(VPY) refine.py --image $(IMG)/blobs64c32.npy --levels 1,2,3 --surface smooth --threads $(LBM_THREADS) --out $(OUT)/lbm
+
+# porekit against its own resolution, beside whatever refine / refine-smooth levels exist.
+resolution: $(IMG)/.stamp | $(PK)
+	$(NICE) $(VPY) resolution.py --image $(IMG)/disks2d.npy --ppv 1,4,9,16 --porekit $(PK) \
+		--threads $(POREKIT_THREADS) --out $(OUT)
+	$(NICE) $(VPY) resolution.py --image $(IMG)/blobs64c32.npy --ppv 1,8,27 --ratios 1.0,1.1,1.2,1.5 --porekit $(PK) \
+		--threads $(POREKIT_THREADS) --out $(OUT)
 
 # Cost of R = 3 on the whole 64^3 image (192^3 lattice): 200 steps only, for the time per step.
 probe192: $(IMG)/.stamp

@@ -349,6 +349,34 @@ impl NeighborList {
     pub fn of(&self, i: usize) -> &[u32] {
         &self.indices[self.offsets[i]..self.offsets[i + 1]]
     }
+
+    /// The transposed lists over `n` neighbours: for each neighbour `j < n`, the queries that
+    /// list it, in increasing order, and for each transposed entry the position of the entry
+    /// of `self` it came from (so that per-entry data can follow).
+    ///
+    /// # Panics
+    /// If an index is `n` or more.
+    pub fn transpose(&self, n: usize) -> (Self, Vec<usize>) {
+        let mut offsets = vec![0usize; n + 1];
+        for &j in &self.indices {
+            offsets[j as usize + 1] += 1;
+        }
+        for j in 0..n {
+            offsets[j + 1] += offsets[j];
+        }
+        let mut next = offsets[..n].to_vec();
+        let mut indices = vec![0u32; self.indices.len()];
+        let mut source = vec![0usize; self.indices.len()];
+        for q in 0..self.len() {
+            for e in self.offsets[q]..self.offsets[q + 1] {
+                let j = self.indices[e] as usize;
+                indices[next[j]] = q as u32;
+                source[next[j]] = e;
+                next[j] += 1;
+            }
+        }
+        (Self { offsets, indices }, source)
+    }
 }
 
 /// O(N^2) reference: neighbours within `radius` (self excluded), sorted by index.
@@ -368,6 +396,24 @@ pub fn naive_neighbors<const D: usize>(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn transpose_lists_each_query_under_its_neighbours() {
+        let list = NeighborList {
+            offsets: vec![0, 2, 2, 5],
+            indices: vec![1, 3, 0, 1, 3],
+        };
+        let (t, source) = list.transpose(4);
+        assert_eq!(t.offsets, vec![0, 1, 3, 3, 5]);
+        assert_eq!(t.indices, vec![2, 0, 2, 0, 2]);
+        for (k, &e) in source.iter().enumerate() {
+            let j = (0..4)
+                .find(|&j| t.offsets[j] <= k && k < t.offsets[j + 1])
+                .unwrap();
+            assert_eq!(list.indices[e] as usize, j);
+        }
+        assert_eq!(source, vec![2, 0, 3, 1, 4]);
+    }
+
     use super::*;
 
     fn random_points<const D: usize>(n: usize, domain: &Domain<D>, seed: u64) -> Vec<Vector<D>> {

@@ -74,9 +74,10 @@ pub struct StokesSystem<const D: usize> {
     wall_lever: Vec<Vector<D>>,
     /// Per entry of `wall_neighbors`: the pair geometry of the fluid particle with that wall.
     wall_geometry: Vec<PairGeometry<D>>,
-    /// The transpose of `wall_neighbors`: per fluid particle, `(wall, entry)` of every wall
-    /// that extrapolates from it.
-    fluid_walls: Csr<(u32, u32)>,
+    /// The transpose of `wall_neighbors`: per fluid particle, the walls that extrapolate from
+    /// it, and its weight `a_wf` in each.
+    fluid_walls: NeighborList,
+    fluid_wall_weights: Vec<Real>,
     /// Scratch: per wall, the sum of its pairs' continuity terms (mass flux and pressure
     /// stabilisation), handed back to the fluid it extrapolates from.
     wall_flux: Vec<Real>,
@@ -208,7 +209,8 @@ impl<const D: usize> StokesSystem<D> {
                 })
             })
             .collect();
-        let fluid_walls = Csr::transpose(&wall_neighbors, nf);
+        let (fluid_walls, entry) = wall_neighbors.transpose(nf);
+        let fluid_wall_weights = entry.iter().map(|&e| wall_weights[e]).collect();
         let mut system = Self {
             n_fluid: nf,
             domain,
@@ -221,6 +223,7 @@ impl<const D: usize> StokesSystem<D> {
             wall_lever,
             wall_geometry,
             fluid_walls,
+            fluid_wall_weights,
             wall_flux: vec![0.0; p.n_solid()],
             density,
             rest_number_density: n0,
@@ -393,17 +396,19 @@ impl<const D: usize> StokesSystem<D> {
                     row[a] = s * (t.momentum[a] + g_body[a]);
                 }
             });
-        let (fluid_walls, wall_flux) = (&self.fluid_walls, &self.wall_flux);
+        let (walls, weights, wall_flux) =
+            (&self.fluid_walls, &self.fluid_wall_weights, &self.wall_flux);
         continuity_rows
             .par_iter_mut()
             .zip(&self.sums)
             .zip(ps)
             .enumerate()
             .for_each(|(f, ((row, t), s))| {
-                let returned: Real = fluid_walls
-                    .of(f)
+                let range = walls.offsets[f]..walls.offsets[f + 1];
+                let returned: Real = walls.indices[range.clone()]
                     .iter()
-                    .map(|&(w, e)| ww[e as usize] * wall_flux[w as usize])
+                    .zip(&weights[range])
+                    .map(|(&w, a)| a * wall_flux[w as usize])
                     .sum();
                 *row = s * (t.continuity - returned) + lambda * lambda_scale;
             });
@@ -586,42 +591,6 @@ fn pair_geometry<const D: usize>(
             })
         })
         .collect()
-}
-
-/// Compressed rows: the items of row `r` are `items[offsets[r]..offsets[r + 1]]`.
-struct Csr<T> {
-    offsets: Vec<usize>,
-    items: Vec<T>,
-}
-
-impl<T> Csr<T> {
-    fn of(&self, row: usize) -> &[T] {
-        &self.items[self.offsets[row]..self.offsets[row + 1]]
-    }
-}
-
-impl Csr<(u32, u32)> {
-    /// Per fluid particle, `(wall, entry)` for every entry of `walls` (fluid neighbours per
-    /// wall) that names it, walls in increasing order.
-    fn transpose(walls: &NeighborList, n_fluid: usize) -> Self {
-        let mut offsets = vec![0usize; n_fluid + 1];
-        for &f in &walls.indices {
-            offsets[f as usize + 1] += 1;
-        }
-        for r in 0..n_fluid {
-            offsets[r + 1] += offsets[r];
-        }
-        let mut next = offsets.clone();
-        let mut items = vec![(0u32, 0u32); walls.indices.len()];
-        for w in 0..walls.offsets.len() - 1 {
-            for e in walls.offsets[w]..walls.offsets[w + 1] {
-                let f = walls.indices[e] as usize;
-                items[next[f]] = (w as u32, e as u32);
-                next[f] += 1;
-            }
-        }
-        Self { offsets, items }
-    }
 }
 
 /// The system's linear part as an operator for the Krylov methods.
