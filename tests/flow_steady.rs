@@ -1,7 +1,7 @@
 //! The steady Stokes solver (`porekit flow --solver steady`): plane Poiseuille flow,
 //! independence of the thread count and of the initial guess, a periodic rock-like image
-//! through the command line, mass conservation on it, the permeability tensor of a square
-//! array, and agreement with
+//! through the command line, mass conservation on it and its independence of where the
+//! period is cut, the permeability tensor of a square array, and agreement with
 //! the Lagrangian solver (a slit, and a sphere array after a long run).
 
 mod common;
@@ -95,6 +95,17 @@ fn mesh_periodic(dir: &Path, name: &str, image: &RawImage) -> PathBuf {
     scene
 }
 
+/// The scene of `image` meshed periodic, with the solid beyond the kernel's reach dropped as
+/// `porekit flow` does.
+fn disk_scene(image: &RawImage) -> Scene<2> {
+    let dir = tempfile::tempdir().unwrap();
+    let path = mesh_periodic(dir.path(), "disks", image);
+    let mut scene = porekit::io::scene_file::read_scene::<2>(&path).unwrap();
+    let support = scene.kernel.support_factor() * scene.smoothing_length;
+    porekit::seeding::drop_solid_beyond(&mut scene, support).unwrap();
+    scene
+}
+
 fn flow_json(args: &[&str], out: &Path) -> Value {
     let o = common::porekit(args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -128,11 +139,7 @@ fn periodic_rock_like_image_converges_with_its_residual_reported() {
 /// random initial guess.
 #[test]
 fn steady_k_is_independent_of_threads_and_initial_guess() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = mesh_periodic(dir.path(), "disks", &disk_image(48, 8, 5.0, 11));
-    let mut scene = porekit::io::scene_file::read_scene::<2>(&path).unwrap();
-    let support = scene.kernel.support_factor() * scene.smoothing_length;
-    porekit::seeding::drop_solid_beyond(&mut scene, support).unwrap();
+    let scene = disk_scene(&disk_image(48, 8, 5.0, 11));
     let (rho, mu, g) = (1000.0, 1e-3, 1e-2);
     let stop = Stop::new(1e-11, 20_000);
     let mut system = StokesSystem::new(&scene, rho, mu, ALPHA).unwrap();
@@ -167,16 +174,11 @@ fn steady_k_is_independent_of_threads_and_initial_guess() {
 
 /// No mass is created or lost on a periodic rock-like image: the pressure-level multiplier
 /// vanishes (a solver whose continuity rows do not sum to zero needs it as a uniform source,
-/// and the flux then drifts along the flow), and the
-/// Darcy velocity through each quarter of the domain along the flow equals the whole
-/// domain's within 0.5 %.
+/// and the flux then drifts along the flow), and the Darcy velocity through each quarter of
+/// the domain along the flow equals the whole domain's within 0.5 %.
 #[test]
 fn steady_flow_conserves_mass_on_a_rock_like_image() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = mesh_periodic(dir.path(), "disks", &disk_image(64, 14, 6.0, 7));
-    let mut scene = porekit::io::scene_file::read_scene::<2>(&path).unwrap();
-    let support = scene.kernel.support_factor() * scene.smoothing_length;
-    porekit::seeding::drop_solid_beyond(&mut scene, support).unwrap();
+    let scene = disk_scene(&disk_image(64, 14, 6.0, 7));
     let (rho, mu, g) = (1000.0, 1e-3, 1e-2);
     let mut system = StokesSystem::new(&scene, rho, mu, ALPHA).unwrap();
     let stop = Stop::new(1e-8, 20_000);
@@ -205,6 +207,59 @@ fn steady_flow_conserves_mass_on_a_rock_like_image() {
     );
     assert!(sol.gauge_share < 1e-8, "gauge share {:e}", sol.gauge_share);
     assert!(spread.iter().all(|d| d.abs() < 0.005), "{spread:?}");
+}
+
+/// `image` shifted periodically by `shift` pixels along x.
+fn rolled(image: &RawImage, shift: usize) -> RawImage {
+    let (nx, ny) = (image.dims[0], image.dims[1]);
+    let mut data = vec![0; nx * ny];
+    for y in 0..ny {
+        for x in 0..nx {
+            data[y * nx + (x + shift) % nx] = image.data[y * nx + x];
+        }
+    }
+    RawImage {
+        dims: image.dims.clone(),
+        data,
+        bits: image.bits,
+    }
+}
+
+/// A periodic image is the same medium wherever its period is cut: shifted along the flow,
+/// it keeps every pore voxel as fluid and gives the same k (to 1e-8). Pore that reaches the
+/// flow-axis faces and joins the rest only across them is part of the connected pore space.
+#[test]
+fn steady_k_does_not_depend_on_where_the_period_is_cut() {
+    let image = disk_image(64, 14, 6.0, 7);
+    let k_of = |scene: &Scene<2>| {
+        let (rho, mu, g) = (1000.0, 1e-3, 1e-2);
+        let mut system = StokesSystem::new(scene, rho, mu, ALPHA).unwrap();
+        let stop = Stop::new(1e-10, 20_000);
+        let drive = Vector::<2>::new(g, 0.0);
+        let sol = system.solve(drive, None, Vec::new(), gmres(), stop, 0, |_, _| {
+            ControlFlow::Continue(())
+        });
+        assert!(sol.outcome.converged, "{:?}", sol.outcome);
+        mu * sol.darcy_velocity[0] / (rho * g)
+    };
+    let base = disk_scene(&image);
+    let k = k_of(&base);
+    for shift in [16, 32, 48] {
+        let scene = disk_scene(&rolled(&image, shift));
+        let k_shifted = k_of(&scene);
+        eprintln!(
+            "shift {shift}: {} against {} fluid particles, k {k_shifted:.8e} against {k:.8e}",
+            scene.particles.n_fluid, base.particles.n_fluid
+        );
+        assert_eq!(
+            scene.particles.n_fluid, base.particles.n_fluid,
+            "shift {shift}"
+        );
+        assert!(
+            (k_shifted / k - 1.0).abs() < 1e-8,
+            "shift {shift}: {k_shifted} vs {k}"
+        );
+    }
 }
 
 /// `--axis all` on a square cylinder array: the tensor is diagonal (off-diagonal terms below

@@ -4,8 +4,12 @@
 use std::collections::VecDeque;
 
 /// Face-connected (4/6-neighbour) clusters of `pore` on a grid (x fastest). Lateral axes wrap
-/// where periodic; the flow axis never wraps, so a kept cluster spans the sample from the
-/// inlet face to the outlet face (it then percolates through the periodic image as well).
+/// where periodic. Along the flow axis a cluster is kept when it spans the grid from the inlet
+/// face to the outlet face (it then percolates through the periodic image as well). Where the
+/// flow axis is periodic too, a cluster joined across the flow-axis faces to a spanning one is
+/// the same pore space and is kept with it: a path that winds once around the period crosses
+/// the grid from face to face between two of its passages through the faces, so no other
+/// cluster percolates.
 pub fn percolating(
     pore: &[bool],
     dims: &[usize],
@@ -54,10 +58,54 @@ pub fn percolating(
         }
         keep_label.push(touches_inlet && touches_outlet);
     }
+    if periodic[flow_axis] {
+        keep_joined_across_the_flow_faces(pore, dims, &strides, flow_axis, &label, &mut keep_label);
+    }
     label
         .iter()
         .map(|&l| l != u32::MAX && keep_label[l as usize])
         .collect()
+}
+
+/// Marks kept every cluster joined, through pore pairs facing each other across the periodic
+/// flow-axis faces (directly or through other clusters), to a kept one.
+fn keep_joined_across_the_flow_faces(
+    pore: &[bool],
+    dims: &[usize],
+    strides: &[usize],
+    flow_axis: usize,
+    label: &[u32],
+    keep_label: &mut [bool],
+) {
+    let mut parent: Vec<u32> = (0..keep_label.len() as u32).collect();
+    fn root(parent: &mut [u32], mut l: u32) -> u32 {
+        while parent[l as usize] != l {
+            let up = parent[parent[l as usize] as usize];
+            parent[l as usize] = up;
+            l = up;
+        }
+        l
+    }
+    let last = (dims[flow_axis] - 1) * strides[flow_axis];
+    for i in 0..pore.len() {
+        let on_inlet_face = (i / strides[flow_axis]).is_multiple_of(dims[flow_axis]);
+        if !on_inlet_face || !pore[i] || !pore[i + last] {
+            continue;
+        }
+        let (a, b) = (
+            root(&mut parent, label[i]),
+            root(&mut parent, label[i + last]),
+        );
+        if a != b {
+            let kept = keep_label[a as usize] || keep_label[b as usize];
+            parent[b as usize] = a;
+            keep_label[a as usize] = kept;
+        }
+    }
+    for l in 0..keep_label.len() as u32 {
+        let r = root(&mut parent, l);
+        keep_label[l as usize] = keep_label[r as usize];
+    }
 }
 
 #[cfg(test)]
@@ -81,6 +129,27 @@ mod tests {
         pore[6 + 3] = false;
         let keep = percolating(&pore, &dims, &[true, false], 0);
         assert!(keep.iter().all(|&k| !k));
+    }
+
+    #[test]
+    fn a_cluster_joined_across_the_periodic_flow_faces_is_kept() {
+        // 6 x 4, flow along x. Row y = 0 spans, with a branch (0, 1)-(0, 2); the pocket
+        // (4, 2)-(5, 2) touches only the outlet face and meets the branch across the faces.
+        let dims = [6, 4];
+        let at = |x: usize, y: usize| y * 6 + x;
+        let mut pore = vec![false; 24];
+        for x in 0..6 {
+            pore[at(x, 0)] = true;
+        }
+        for (x, y) in [(0, 1), (0, 2), (4, 2), (5, 2)] {
+            pore[at(x, y)] = true;
+        }
+        let periodic = percolating(&pore, &dims, &[true, false], 0);
+        assert!(periodic[at(4, 2)] && periodic[at(5, 2)] && periodic[at(0, 2)]);
+        // With reservoirs instead of a periodic flow axis the pocket is a dead end cut off at
+        // the outlet face.
+        let bounded = percolating(&pore, &dims, &[false, false], 0);
+        assert!(!bounded[at(4, 2)] && !bounded[at(5, 2)] && bounded[at(0, 2)]);
     }
 
     #[test]
