@@ -72,10 +72,12 @@ pub struct StokesSystem<const D: usize> {
     wall_weights: Vec<Real>,
     /// `sum_f a_wf (x_w - x_f)` per wall: times `rho g` it is the hydrostatic wall pressure.
     wall_lever: Vec<Vector<D>>,
-    /// Per entry of `wall_neighbors`: the pair geometry of the fluid particle with that wall.
+    /// Per entry of `wall_neighbors`: the geometry of the same fluid–wall pair, copied from
+    /// `pair_geometry` so that the walls' sweep reads it in order.
     wall_geometry: Vec<PairGeometry<D>>,
     /// The transpose of `wall_neighbors`: per fluid particle, the walls that extrapolate from
-    /// it, and its weight `a_wf` in each.
+    /// it, and its weight `a_wf` in each (copied in this order, which the continuity rows
+    /// read).
     fluid_walls: NeighborList,
     fluid_wall_weights: Vec<Real>,
     /// Scratch: per wall, the sum of its pairs' continuity terms (mass flux and pressure
@@ -191,26 +193,12 @@ impl<const D: usize> StokesSystem<D> {
                 }
                 *lever = l;
             });
-        let (positions_ref, kernels_ref) = (&positions, &kernels);
-        let wall_geometry = (0..p.n_solid())
-            .into_par_iter()
-            .flat_map_iter(|w| {
-                let (positions, kernels) = (positions_ref, kernels_ref);
-                let xw = positions[nf + w];
-                wall_neighbors.of(w).iter().map(move |&f| {
-                    let d = domain.min_image(positions[f as usize] - xw);
-                    let r2 = d.norm_squared();
-                    let [dw_r, visc] = if r2 < radius * radius {
-                        kernels.at(r2)
-                    } else {
-                        [0.0, 0.0]
-                    };
-                    PairGeometry::new(pressure_coefficient * dw_r * d, viscous_coefficient * visc)
-                })
-            })
+        let wall_geometry = wall_slots(&pairs, &wall_neighbors, nf)
+            .into_iter()
+            .map(|k| pair_geometry[k])
             .collect();
-        let (fluid_walls, entry) = wall_neighbors.transpose(nf);
-        let fluid_wall_weights = entry.iter().map(|&e| wall_weights[e]).collect();
+        let (fluid_walls, entries) = wall_neighbors.transpose(nf);
+        let fluid_wall_weights = entries.iter().map(|&e| wall_weights[e]).collect();
         let mut system = Self {
             n_fluid: nf,
             domain,
@@ -588,6 +576,26 @@ fn pair_geometry<const D: usize>(
                 let d = domain.min_image(positions[i] - positions[j as usize]);
                 let [dw_r, visc] = kernels.at(d.norm_squared());
                 PairGeometry::new(pressure * dw_r * d, viscous * visc)
+            })
+        })
+        .collect()
+}
+
+/// For each entry `(w, f)` of `walls` (fluid neighbours per wall), the slot of the pair
+/// `(f, nf + w)` in `pairs`, whose rows are sorted. Both lists hold the pairs closer than the
+/// same radius, with the same squared distance, so every entry has its slot.
+fn wall_slots(pairs: &HalfList, walls: &NeighborList, nf: usize) -> Vec<usize> {
+    let list = &pairs.list;
+    (0..walls.len())
+        .into_par_iter()
+        .flat_map_iter(|w| {
+            let partner = (nf + w) as u32;
+            walls.of(w).iter().map(move |&f| {
+                let row = list.of(f as usize);
+                let at = row
+                    .binary_search(&partner)
+                    .expect("each wall neighbour is a pair of the half list");
+                list.offsets[f as usize] + at
             })
         })
         .collect()
