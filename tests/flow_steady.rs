@@ -231,17 +231,8 @@ fn rolled(image: &RawImage, shift: usize) -> RawImage {
 #[test]
 fn steady_k_does_not_depend_on_where_the_period_is_cut() {
     let image = disk_image(64, 14, 6.0, 7);
-    let k_of = |scene: &Scene<2>| {
-        let (rho, mu, g) = (1000.0, 1e-3, 1e-2);
-        let mut system = StokesSystem::new(scene, rho, mu, ALPHA).unwrap();
-        let stop = Stop::new(1e-10, 20_000);
-        let drive = Vector::<2>::new(g, 0.0);
-        let sol = system.solve(drive, None, Vec::new(), gmres(), stop, 0, |_, _| {
-            ControlFlow::Continue(())
-        });
-        assert!(sol.outcome.converged, "{:?}", sol.outcome);
-        mu * sol.darcy_velocity[0] / (rho * g)
-    };
+    let (rho, mu, g) = (1000.0, 1e-3, 1e-2);
+    let k_of = |scene: &Scene<2>| steady_k(scene, rho, mu, g, 1e-10);
     let base = disk_scene(&image);
     let k = k_of(&base);
     for shift in [16, 32, 48] {

@@ -61,6 +61,13 @@ def last_logged_k(log):
     return k
 
 
+def mesh_command(pk, img_dir, meta, scene, threads, extra=()):
+    """`porekit mesh` of an image of images.py (its NAME.raw, periodic, no buffers)."""
+    return [pk, "mesh", "--image", os.path.join(img_dir, meta["raw"]), "--dims", meta["raw_dims"],
+            "--dtype", "u8", "--voxel-size", str(VOXEL), "--lateral", "periodic", "--buffer", "0",
+            "--threads", str(threads), "-o", scene, *extra]
+
+
 def run_porekit(pk, name, img_dir, out, threads, flags, timeout):
     meta = json.load(open(os.path.join(img_dir, name + ".json")))
     d = os.path.join(out, "porekit", name)
@@ -69,9 +76,7 @@ def run_porekit(pk, name, img_dir, out, threads, flags, timeout):
     os.makedirs(d)
     log = os.path.join(d, "porekit.log")
     scene = os.path.join(d, "scene.h5")
-    mesh = [pk, "mesh", "--image", os.path.join(img_dir, meta["raw"]), "--dims", meta["raw_dims"],
-            "--dtype", "u8", "--voxel-size", "1e-6", "--lateral", "periodic", "--buffer", "0",
-            "--threads", str(threads), "-o", scene]
+    mesh = mesh_command(pk, img_dir, meta, scene, threads)
     rc, t_mesh, to = sh(["timeout", str(timeout)] + mesh, log)
     res = {"mesh_command": " ".join(mesh), "mesh_seconds": t_mesh, "mesh_rc": rc}
     if rc != 0:

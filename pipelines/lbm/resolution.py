@@ -16,20 +16,8 @@ Writes OUT/resolution-NAME.json and OUT/resolution-NAME.md.
 import argparse
 import json
 import os
-import subprocess
-import time
 
-
-VOXEL = 1e-6  # --voxel-size given to porekit mesh (m); k is reported in voxel^2
-
-
-def run(cmd, log):
-    with open(log, "a") as fh:
-        fh.write("$ " + " ".join(cmd) + "\n")
-        fh.flush()
-        t0 = time.perf_counter()
-        rc = subprocess.call(cmd, stdout=fh, stderr=subprocess.STDOUT)
-    return rc, time.perf_counter() - t0
+from compare import VOXEL, mesh_command, sh
 
 
 def lbm_k(out, name, r):
@@ -64,19 +52,18 @@ def main():
         if os.path.exists(log):
             os.remove(log)
         scene = os.path.join(work, f"{tag}.h5")
-        mesh = [a.porekit, "mesh", "--image", os.path.join(os.path.dirname(a.image), meta["raw"]),
-                "--dims", meta["raw_dims"], "--dtype", "u8", "--voxel-size", str(VOXEL), "--lateral",
-                "periodic", "--buffer", "0", "--particles-per-voxel", str(k), "--threads",
-                str(a.threads), "-o", scene, "--force"]
+        extra = ["--particles-per-voxel", str(k), "--force"]
         if ratio_h is not None:
-            mesh += ["--smoothing-ratio", str(ratio_h)]
+            extra += ["--smoothing-ratio", str(ratio_h)]
+        mesh = mesh_command(a.porekit, os.path.dirname(a.image), meta, scene, a.threads, extra)
         flow = [a.porekit, "flow", scene, "-o", d, "--axis", "x", "--threads", str(a.threads), "--force"]
         for cmd in (mesh, flow):
-            rc, _ = run(cmd, log)
+            rc, _, _ = sh(cmd, log)
             if rc != 0:
                 raise SystemExit(f"{' '.join(cmd)} failed (rc {rc}); see {log}")
         j = json.load(open(os.path.join(d, "flow.json")))
-        row = {"particles_per_voxel": k, "refine": r, "smoothing_ratio": j.get("smoothing_ratio", ratio_h), "fluid_particles": j["particles_fluid"],
+        row = {"particles_per_voxel": k, "refine": r, "smoothing_ratio": ratio_h,
+               "fluid_particles": j["particles_fluid"],
                "k_porekit": j["permeability_m2"] / VOXEL ** 2, "iterations": j["iterations"],
                "wall_seconds": j["wall_s"], "k_lbm_staircase": lbm_k(a.out, name, r),
                "k_lbm_smooth": lbm_k(a.out, f"{name}_smooth", r)}
