@@ -21,6 +21,8 @@ use std::path::{Path, PathBuf};
 
 /// Stabilisation of the command line's default (`pipeline::flow::SteadySpec`).
 const ALPHA: Real = 0.001;
+/// Coarse pressure correction of the command line's default (`pipeline::flow::SteadySpec`).
+const COARSE_BLOCK: usize = 8;
 
 /// The command line's default method (`pipeline::flow::SteadySpec`).
 fn gmres() -> Method {
@@ -32,7 +34,7 @@ fn gmres() -> Method {
 
 /// Steady permeability (m^2, or spacing^2 in reduced units) along x.
 fn steady_k<const D: usize>(scene: &Scene<D>, rho: Real, mu: Real, g: Real, tol: Real) -> Real {
-    let mut system = StokesSystem::new(scene, rho, mu, ALPHA).unwrap();
+    let mut system = StokesSystem::new(scene, rho, mu, ALPHA, COARSE_BLOCK).unwrap();
     let mut drive = Vector::<D>::zeros();
     drive[0] = g;
     let stop = Stop::new(tol, 20_000);
@@ -135,6 +137,46 @@ fn periodic_rock_like_image_converges_with_its_residual_reported() {
     assert!(j["permeability_reduced"].as_f64().unwrap() > 0.0);
 }
 
+/// The coarse pressure correction keeps the iterations nearly flat as the domain grows:
+/// periodic random-disk images of 100 and 200 pixels square with the same disks (radius 6,
+/// porosity about 0.6). Without it the larger image takes far more (the pressure has to
+/// cross twice as many pores), and with it k is the same within the tolerance.
+#[test]
+fn steady_iterations_barely_grow_with_the_domain() {
+    let solve = |n: usize, disks: usize, block: usize| {
+        let scene = disk_scene(&disk_image(n, disks, 6.0, 11));
+        let (rho, mu, g) = (1.0, 0.25, 1e-3);
+        let mut system = StokesSystem::new(&scene, rho, mu, ALPHA, block).unwrap();
+        let drive = Vector::<2>::new(g, 0.0);
+        let stop = Stop::new(1e-3, 20_000);
+        let sol = system.solve(drive, None, Vec::new(), gmres(), stop, 0, |_, _| {
+            ControlFlow::Continue(())
+        });
+        assert!(sol.outcome.converged, "{:?}", sol.outcome);
+        (
+            mu * sol.darcy_velocity[0] / (rho * g),
+            sol.outcome.iterations,
+        )
+    };
+    let (k_small, small) = solve(100, 45, COARSE_BLOCK);
+    let (k_large, large) = solve(200, 181, COARSE_BLOCK);
+    let (k_small_plain, small_plain) = solve(100, 45, 0);
+    let (k_large_plain, large_plain) = solve(200, 181, 0);
+    eprintln!(
+        "iterations 100^2 -> 200^2: {small} -> {large} with the coarse correction, \
+         {small_plain} -> {large_plain} without; k {k_small:.4e} {k_large:.4e} against \
+         {k_small_plain:.4e} {k_large_plain:.4e} m^2"
+    );
+    assert!((large as Real) < 1.25 * small as Real, "{small} -> {large}");
+    assert!(
+        (large_plain as Real) > 1.5 * small_plain as Real,
+        "{small_plain} -> {large_plain}"
+    );
+    for (k, plain) in [(k_small, k_small_plain), (k_large, k_large_plain)] {
+        assert!((k / plain - 1.0).abs() < 2e-3, "{k} against {plain}");
+    }
+}
+
 /// The steady k is the same to the bit on one thread as on two, and within 1e-8 from a
 /// random initial guess.
 #[test]
@@ -142,7 +184,7 @@ fn steady_k_is_independent_of_threads_and_initial_guess() {
     let scene = disk_scene(&disk_image(48, 8, 5.0, 11));
     let (rho, mu, g) = (1000.0, 1e-3, 1e-2);
     let stop = Stop::new(1e-11, 20_000);
-    let mut system = StokesSystem::new(&scene, rho, mu, ALPHA).unwrap();
+    let mut system = StokesSystem::new(&scene, rho, mu, ALPHA, COARSE_BLOCK).unwrap();
     let drive = Vector::<2>::new(g, 0.0);
     let mut solve = |guess: Option<&[Real]>| {
         let sol = system.solve(drive, guess, Vec::new(), gmres(), stop, 0, |_, _| {
@@ -180,7 +222,7 @@ fn steady_k_is_independent_of_threads_and_initial_guess() {
 fn steady_flow_conserves_mass_on_a_rock_like_image() {
     let scene = disk_scene(&disk_image(64, 14, 6.0, 7));
     let (rho, mu, g) = (1000.0, 1e-3, 1e-2);
-    let mut system = StokesSystem::new(&scene, rho, mu, ALPHA).unwrap();
+    let mut system = StokesSystem::new(&scene, rho, mu, ALPHA, COARSE_BLOCK).unwrap();
     let stop = Stop::new(1e-8, 20_000);
     let sol = system.solve(
         Vector::<2>::new(g, 0.0),
@@ -330,7 +372,7 @@ fn steady_k_at<const D: usize>(
 ) -> Real {
     let mut moved = scene.clone();
     moved.particles.positions = positions;
-    let mut system = StokesSystem::new(&moved, rho, mu, alpha).unwrap();
+    let mut system = StokesSystem::new(&moved, rho, mu, alpha, COARSE_BLOCK).unwrap();
     let mut drive = Vector::<D>::zeros();
     drive[0] = g;
     let stop = Stop::new(1e-9, 50_000);

@@ -109,7 +109,7 @@ fn sigint_checkpoints_a_steady_solve_and_resume_repeats_it_bit_for_bit() {
         "{saved:?}"
     );
     // Loose GMRES (the default) carries the corrections of earlier cycles past a restart.
-    assert_eq!(saved.method, "lgmres(20,3)");
+    assert_eq!(saved.method, "lgmres(20,3) coarse 8");
     assert_eq!(saved.directions.len(), (saved.iterations / 20).min(3));
 
     // Resume to a cap 60 iterations past the checkpoint, and solve the same cap in one go.

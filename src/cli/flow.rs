@@ -46,8 +46,9 @@ pub struct FlowArgs {
     /// Steady solver: cap on operator applications [default: 20000]
     #[arg(long, value_name = "N")]
     pub max_iterations: Option<usize>,
-    /// Steady solver: GMRES restart length (memory: restart + 1 vectors of (dim + 1)
-    /// values per fluid particle; BiCGSTAB instead when all vectors pass 2 GiB) [default: 30]
+    /// Steady solver: GMRES restart length (memory: restart + 1 single-precision vectors of
+    /// (dim + 1) values per fluid particle; BiCGSTAB instead when all vectors pass 2 GiB)
+    /// [default: 30]
     #[arg(long, value_name = "N")]
     pub restart: Option<usize>,
     /// Steady solver: pressure stabilisation alpha (div v = alpha dx^2/mu lap p; 0: none).
@@ -59,6 +60,11 @@ pub struct FlowArgs {
     /// (loose GMRES; 0: plain restarted GMRES; 3 vectors each) [default: 3]
     #[arg(long, value_name = "K")]
     pub augment: Option<usize>,
+    /// Steady solver: edge, in lattice spacings, of the aggregates of the Darcy-scale
+    /// pressure correction, which carries pressure across the domain so that the
+    /// iterations do not grow with its size (0: none) [default: 8]
+    #[arg(long, value_name = "N")]
+    pub coarse_block: Option<usize>,
     #[arg(long, value_name = "KG_M3", help = fluid_help::density())]
     pub density: Option<f64>,
     #[arg(long, value_name = "PA_S", help = fluid_help::viscosity())]
@@ -174,6 +180,12 @@ impl FlowArgs {
                 bail!("--stabilisation must lie in [0, 1], got {alpha}");
             }
             steady.stabilisation = alpha;
+        }
+        if let Some(b) = a.coarse_block {
+            if b == 1 || b > 1000 {
+                bail!("--coarse-block must be 0 (none) or lie in 2..=1000, got {b}");
+            }
+            steady.coarse_block = b;
         }
         if let Some(k) = a.augment {
             if k > 100 {

@@ -64,13 +64,16 @@ pub struct SteadySpec {
     /// Relative residual `|b - A x| / |b|` of the scaled system that counts as converged.
     pub tolerance: Real,
     pub max_iterations: usize,
-    /// GMRES restart length (vectors kept: restart + 1, each (dim + 1) values per fluid
+    /// GMRES restart length (basis vectors kept: restart + 1, each (dim + 1) values per fluid
     /// particle).
     pub restart: usize,
     /// Earlier cycles' corrections each GMRES cycle searches too (loose GMRES; 0: plain).
     pub augment: usize,
     /// Pressure stabilisation `alpha` (`solvers::steady`).
     pub stabilisation: Real,
+    /// Edge of the coarse pressure correction's aggregates, in lattice spacings
+    /// (`solvers::coarse`; 0: none).
+    pub coarse_block: usize,
 }
 
 /// Largest GMRES working set (bytes); beyond it the steady solve uses BiCGSTAB, whose eight
@@ -86,7 +89,7 @@ impl SteadySpec {
             restart: self.restart,
             augment: self.augment,
         };
-        if gmres.stored_vectors() * unknowns * std::mem::size_of::<Real>() <= GMRES_BASIS_BYTES {
+        if gmres.working_bytes(unknowns) <= GMRES_BASIS_BYTES {
             gmres
         } else {
             Method::Bicgstab
@@ -113,6 +116,7 @@ impl Default for SteadySpec {
             restart: 30,
             augment: 3,
             stabilisation: 0.001,
+            coarse_block: 8,
         }
     }
 }
@@ -352,6 +356,7 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
                 s.spec.density,
                 s.spec.viscosity,
                 s.steady.stabilisation,
+                s.steady.coarse_block,
             )
             .map_err(|e| NumericsFailure(format!("setting up the steady system: {e}")))?;
             let setup = start.elapsed().as_secs_f64();
@@ -361,6 +366,13 @@ fn run_dim<const D: usize>(s: &FlowSettings) -> anyhow::Result<()> {
                 scene.particles.n_solid(),
                 system.unknowns()
             );
+            match system.coarse_aggregates() {
+                0 => info!("coarse pressure correction: none"),
+                n => info!(
+                    "coarse pressure correction: {n} aggregates of {} spacings",
+                    s.steady.coarse_block
+                ),
+            }
             for &a in &axes {
                 runs.push(run_axis_steady(
                     s,
@@ -460,9 +472,8 @@ fn check_memory<const D: usize>(
         FlowSolverKind::Steady => {
             // Velocity and pressure per fluid particle, and the gauge multiplier.
             let unknowns = scene.particles.n_fluid * (D + 1) + 1;
-            let vectors = s.steady.method(unknowns).stored_vectors();
             n * memory::per_particle(D).steady as Real
-                + (vectors * unknowns * std::mem::size_of::<Real>()) as Real
+                + s.steady.method(unknowns).working_bytes(unknowns) as Real
         }
     };
     memory::check(
@@ -737,7 +748,8 @@ fn run_axis_steady<const D: usize>(
     let method = s.steady.method(system.unknowns());
     let checkpoint_path = s.output.join(format!("checkpoint{suffix}.h5"));
     let resumed = if s.resume {
-        resume_point(&checkpoint_path, system.unknowns(), method, axis)?
+        let name = checkpoint_name(method, s.steady.coarse_block);
+        resume_point(&checkpoint_path, system.unknowns(), &name, axis)?
     } else {
         None
     };
@@ -792,7 +804,7 @@ fn run_axis_steady<const D: usize>(
                 if point.exact || due || stopping {
                     let c = Checkpoint {
                         iterations: p.iteration,
-                        method: krylov_name(method),
+                        method: checkpoint_name(method, s.steady.coarse_block),
                         tolerance: stop.tolerance,
                         axis,
                         unknowns: point.x.to_vec(),
@@ -920,6 +932,8 @@ fn run_axis_steady<const D: usize>(
         "particle_iterations_per_s": n_fluid as Real * out.iterations as Real / wall,
         "unknowns": system.unknowns(),
         "krylov": krylov_name(method),
+        "coarse_block": s.steady.coarse_block,
+        "coarse_aggregates": system.coarse_aggregates(),
         "pressure_stabilisation": s.steady.stabilisation,
         "pressure_gauge_share": sol.gauge_share,
         (mass_density_key("density", D)): rho,
@@ -937,7 +951,7 @@ fn run_axis_steady<const D: usize>(
 fn resume_point(
     path: &Path,
     unknowns: usize,
-    method: Method,
+    name: &str,
     axis: usize,
 ) -> anyhow::Result<Option<Checkpoint>> {
     if !path.exists() {
@@ -949,7 +963,6 @@ fn resume_point(
         return Ok(None);
     }
     let c = read_checkpoint(path)?;
-    let name = krylov_name(method);
     if c.unknowns.len() != unknowns || c.method != name || c.axis != axis {
         bail!(
             "{}: the checkpoint is of another solve ({} unknowns, {}, axis {}; this one has {unknowns}, {name}, axis {}): resume with the scene and flags it was written with, or delete it",
@@ -964,7 +977,7 @@ fn resume_point(
         "--resume: continuing from {} at iteration {}{}",
         path.display(),
         c.iterations,
-        if method == Method::Bicgstab {
+        if name.starts_with("bicgstab") {
             " (BiCGSTAB restarts its recurrence there: the result agrees within the tolerance, not bit for bit)"
         } else {
             ""
@@ -1085,7 +1098,14 @@ fn steady_parameters(spec: &SteadySpec, method: Method) -> Vec<(&'static str, At
         ("max_iterations", AttrValue::U64(spec.max_iterations as u64)),
         ("krylov", AttrValue::Str(krylov_name(method))),
         ("pressure_stabilisation", AttrValue::F64(spec.stabilisation)),
+        ("coarse_block", AttrValue::U64(spec.coarse_block as u64)),
     ]
+}
+
+/// The solve a checkpoint belongs to: its Krylov method and coarse correction, which
+/// together define the iterate it stores (`A M^-1 u = b` is solved for `u`).
+fn checkpoint_name(method: Method, coarse_block: usize) -> String {
+    format!("{} coarse {coarse_block}", krylov_name(method))
 }
 
 /// The Krylov method as flow.json, state files and checkpoints name it: `gmres(RESTART)`,

@@ -638,6 +638,7 @@ fn steady_permeability<const D: usize>(
         params.density,
         params.viscosity,
         steady.stabilisation,
+        steady.coarse_block,
     )
     .map_err(|e| NumericsFailure(format!("setting up the single-phase flow: {e}")))?;
     let method = steady.method(system.unknowns());

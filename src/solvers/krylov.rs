@@ -23,23 +23,27 @@ pub enum Method {
     /// GMRES restarted every `restart` iterations. `augment` > 0 searches, beside each
     /// cycle's Krylov space, the corrections of the last `augment` cycles (loose GMRES,
     /// Baker, Jessup & Manteuffel 2005): it recovers much of what a restart forgets without
-    /// extra operator applications. Stores `restart + 1 + 3 augment` vectors.
+    /// extra operator applications. Keeps `restart + 1` single-precision vectors (the basis)
+    /// and `4 + 2 augment` double-precision ones.
     Gmres { restart: usize, augment: usize },
     /// BiCGSTAB (two operator applications per iteration, eight vectors).
     Bicgstab,
 }
 
 impl Method {
-    /// Vectors of the system's length the method keeps at once.
-    pub fn stored_vectors(&self) -> usize {
-        match *self {
-            // Basis, residual, new direction; each carried direction with its image, and the
-            // correction and previous residual that form the next one.
-            Method::Gmres { restart, augment } => {
-                restart + 3 + 2 * augment + if augment > 0 { 2 } else { 0 }
-            }
-            Method::Bicgstab => 8,
-        }
+    /// Bytes of the vectors of `unknowns` values the method keeps at once.
+    pub fn working_bytes(&self, unknowns: usize) -> usize {
+        let (single, double) = match *self {
+            // The basis in single precision; the residual, the new direction and its double
+            // precision copy, each carried direction with its image, and the correction and
+            // previous residual that form the next one.
+            Method::Gmres { restart, augment } => (
+                restart + 1,
+                3 + 2 * augment + if augment > 0 { 2 } else { 1 },
+            ),
+            Method::Bicgstab => (0, 8),
+        };
+        unknowns * (single * std::mem::size_of::<f32>() + double * std::mem::size_of::<Real>())
     }
 }
 
@@ -115,9 +119,10 @@ pub struct Direction {
 const CHUNK: usize = 4096;
 
 /// `x . y` of two short slices with eight interleaved partial sums, so the additions do not
-/// wait on each other and vectorise; the order is fixed by the length alone.
+/// wait on each other and vectorise; the order is fixed by the length alone. `y` may be
+/// single precision (a GMRES basis vector), read as double.
 #[inline]
-fn dot_serial(x: &[Real], y: &[Real]) -> Real {
+fn dot_serial<T: Copy + Into<Real>>(x: &[Real], y: &[T]) -> Real {
     const LANES: usize = 8;
     let mut acc = [0.0; LANES];
     let (xc, yc) = (x.chunks_exact(LANES), y.chunks_exact(LANES));
@@ -125,18 +130,18 @@ fn dot_serial(x: &[Real], y: &[Real]) -> Real {
         .remainder()
         .iter()
         .zip(yc.remainder())
-        .map(|(p, q)| p * q)
+        .map(|(&p, &q)| p * q.into())
         .sum();
     for (a, b) in xc.zip(yc) {
         for l in 0..LANES {
-            acc[l] += a[l] * b[l];
+            acc[l] += a[l] * b[l].into();
         }
     }
     acc.iter().sum::<Real>() + tail
 }
 
 /// `x . y`, summed in fixed chunks.
-pub fn dot(x: &[Real], y: &[Real]) -> Real {
+pub fn dot<T: Copy + Into<Real> + Sync>(x: &[Real], y: &[T]) -> Real {
     let parts: Vec<Real> = x
         .par_chunks(CHUNK)
         .zip(y.par_chunks(CHUNK))
@@ -159,8 +164,16 @@ pub fn norm(x: &[Real]) -> Real {
 }
 
 /// `y += a x`.
-fn axpy(a: Real, x: &[Real], y: &mut [Real]) {
-    y.par_iter_mut().zip(x).for_each(|(y, x)| *y += a * x);
+fn axpy<T: Copy + Into<Real> + Sync>(a: Real, x: &[T], y: &mut [Real]) {
+    y.par_iter_mut()
+        .zip(x)
+        .for_each(|(y, &x)| *y += a * x.into());
+}
+
+/// `x / scale` rounded to single precision: a GMRES basis vector.
+fn single(x: &[Real], scale: Real) -> Vec<f32> {
+    let inv = 1.0 / scale;
+    x.par_iter().map(|v| (v * inv) as f32).collect()
 }
 
 /// `r = b - A x`; returns `|r|`.
@@ -232,7 +245,12 @@ fn gmres(
     // The corrections of the last `augment` cycles, newest first.
     augmentation.truncate(augment);
     let total = m + augment;
-    let mut basis: Vec<Vec<Real>> = Vec::with_capacity(total + 1);
+    // The Krylov basis in single precision: it halves the method's largest memory and the
+    // bandwidth of the orthogonalisation. Each direction is applied and projected exactly as
+    // rounded, and the iterate and residual are formed in double precision at every restart,
+    // so the rounding limits only how far one cycle reduces the residual (about 1e-7).
+    let mut basis: Vec<Vec<f32>> = Vec::with_capacity(total + 1);
+    let mut direction = vec![0.0; n];
     // Hessenberg columns, Givens rotations (c, s) and the rotated right-hand side.
     let mut h = vec![vec![0.0; total + 1]; total];
     let mut rot = vec![(0.0, 0.0); total];
@@ -248,7 +266,7 @@ fn gmres(
             };
         }
         basis.clear();
-        basis.push(r.iter().map(|v| v / beta).collect());
+        basis.push(single(&r, beta));
         // The observable of the cycle's start and of each direction, so the iterate's
         // observable is known at every step without forming the iterate.
         let observed_start = observed_x;
@@ -266,9 +284,13 @@ fn gmres(
                     break;
                 }
                 w = vec![0.0; n];
-                op.apply(&basis[k], &mut w);
+                direction
+                    .par_iter_mut()
+                    .zip(&basis[k])
+                    .for_each(|(d, &v)| *d = v.into());
+                op.apply(&direction, &mut w);
                 if let Some(l) = observable {
-                    observed_directions.push(dot(l, &basis[k]));
+                    observed_directions.push(dot(l, &direction));
                 }
                 iterations += 1;
             } else {
@@ -306,7 +328,7 @@ fn gmres(
             if estimate < stop.tolerance || w_norm == 0.0 || k == directions {
                 break;
             }
-            basis.push(w.iter().map(|v| v / w_norm).collect());
+            basis.push(single(&w, w_norm));
             if !augmented {
                 let observed = observed_start.map(|start| {
                     let y = back_substitute(&h, &g, k);

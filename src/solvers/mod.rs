@@ -7,6 +7,7 @@
 //!   relative permeability).
 //! - Steady Stokes: [`steady`] (particles frozen, the linear system solved by [`krylov`]).
 
+pub mod coarse;
 pub mod flow;
 pub mod integrator;
 pub mod krylov;

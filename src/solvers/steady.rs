@@ -29,14 +29,17 @@
 //! solution, and the solver reports its share of the continuity rows. The system is
 //! scaled symmetrically by the inverse square roots of the viscous diagonal and of a diagonal
 //! estimate `S` of the pressure Schur complement, then solved by a Krylov method
-//! (`solvers::krylov`) over the half pair list, with each pair's kernel gradient and viscous factor computed once
-//! and stored.
+//! (`solvers::krylov`) over the half pair list, with each pair's kernel gradient and viscous
+//! factor computed once and stored. The Krylov method is right-preconditioned by the
+//! Darcy-scale pressure correction of `solvers::coarse`, which keeps its iterations from
+//! growing with the domain: it solves `A M^-1 u = b` and the unknowns are `M^-1 u`.
 
 use crate::kernel::Kernel;
 use crate::math::{Domain, Real, Vector};
 use crate::neighbors::{CellList, HalfList, NeighborError, NeighborList, Summand};
 use crate::physics::{lattice_laplacian_factor, lattice_number_density, PairKernels};
 use crate::scene::Scene;
+use crate::solvers::coarse::{darcy_gain, CoarseInput, CoarsePressure};
 use crate::solvers::krylov::{
     self, Direction, LinearOperator, Method, Outcome, RestartPoint, Stop,
 };
@@ -100,6 +103,11 @@ pub struct StokesSystem<const D: usize> {
     scratch: Vec<Rows<D>>,
     /// Body acceleration applied by [`StokesSystem::residual`] when it includes the source.
     body_acceleration: Vector<D>,
+    /// Darcy-scale pressure preconditioner (`solvers::coarse`); the Krylov method solves for
+    /// `u` with the unknowns `y = M^-1 u`.
+    coarse: Option<CoarsePressure>,
+    /// Scratch: `M^-1 u`.
+    preconditioned: Vec<Real>,
 }
 
 /// A steady solution.
@@ -129,11 +137,14 @@ pub struct Progress {
 
 impl<const D: usize> StokesSystem<D> {
     /// Pair lists, wall weights and scaling for `scene`'s particles as they stand.
+    /// `coarse_block`: edge of the coarse pressure correction's aggregates in lattice
+    /// spacings (0: none).
     pub fn new(
         scene: &Scene<D>,
         density: Real,
         viscosity: Real,
         stabilisation: Real,
+        coarse_block: usize,
     ) -> Result<Self, NeighborError> {
         let kernel = Kernel::new(scene.kernel, scene.smoothing_length, D);
         let domain = scene.domain;
@@ -225,9 +236,74 @@ impl<const D: usize> StokesSystem<D> {
             sums: vec![Rows::zero(); nf],
             scratch: Vec::new(),
             body_acceleration: Vector::<D>::zeros(),
+            coarse: None,
+            preconditioned: Vec::new(),
         };
         system.set_scaling();
+        if coarse_block > 0 {
+            system.coarse = system.coarse_pressure(&positions, viscosity, coarse_block);
+        }
         Ok(system)
+    }
+
+    /// The Darcy-scale pressure correction on aggregates of `block` spacings, with `k` from
+    /// the Kozeny estimate over the fluid particles next to a wall (`None` without walls).
+    fn coarse_pressure(
+        &self,
+        positions: &[Vector<D>],
+        viscosity: Real,
+        block: usize,
+    ) -> Option<CoarsePressure> {
+        let nf = self.n_fluid;
+        // Fluid particles within 1.5 spacings of a wall: the first layer, one per wall area
+        // `spacing^(D-1)`.
+        let mut next_to_wall = vec![false; nf];
+        let near = 1.5 * self.spacing;
+        for w in 0..self.wall_neighbors.len() {
+            let xw = positions[nf + w];
+            for &f in self.wall_neighbors.of(w) {
+                let f = f as usize;
+                if self.domain.min_image(xw - positions[f]).norm() < near {
+                    next_to_wall[f] = true;
+                }
+            }
+        }
+        let n_wall_layer = next_to_wall.iter().filter(|&&b| b).count();
+        let porosity = nf as Real * self.spacing.powi(D as i32) / self.domain.volume();
+        let gain = darcy_gain(nf, n_wall_layer, porosity, viscosity, self.spacing)?;
+        let list = &self.pairs.list;
+        let geometry = &self.pair_geometry;
+        let input = CoarseInput {
+            positions: &positions[..nf],
+            domain: &self.domain,
+            spacing: self.spacing,
+            block,
+            weight: self.pressure_scale.iter().map(|s| 1.0 / s).collect(),
+            gain,
+        };
+        CoarsePressure::new(input, |i| {
+            let offset = list.offsets[i];
+            list.of(i)
+                .iter()
+                .enumerate()
+                .take_while(move |(_, &j)| (j as usize) < nf)
+                .map(move |(s, &j)| (j as usize, geometry[offset + s].viscous.abs() as Real))
+        })
+    }
+
+    /// Number of coarse aggregates of the pressure correction (0: none).
+    pub fn coarse_aggregates(&self) -> usize {
+        self.coarse.as_ref().map_or(0, CoarsePressure::len)
+    }
+
+    /// `y = M^-1 u`: the coarse correction on the pressures, the rest unchanged.
+    fn precondition(&self, u: &[Real], y: &mut [Real]) {
+        y.copy_from_slice(u);
+        if let Some(coarse) = &self.coarse {
+            let nf = self.n_fluid;
+            let range = D * nf..(D + 1) * nf;
+            coarse.apply(&u[range.clone()], &mut y[range]);
+        }
     }
 
     pub fn n_fluid(&self) -> usize {
@@ -467,7 +543,9 @@ impl<const D: usize> StokesSystem<D> {
                 on_progress(&progress, it.restart_point)
             },
         );
-        self.solution(&y, outcome)
+        let mut x = vec![0.0; n];
+        self.precondition(&y, &mut x);
+        self.solution(&x, outcome)
     }
 
     /// Fields of the scaled unknowns `y` in the scene's order.
@@ -601,14 +679,24 @@ fn wall_slots(pairs: &HalfList, walls: &NeighborList, nf: usize) -> Vec<usize> {
         .collect()
 }
 
-/// The system's linear part as an operator for the Krylov methods.
+/// The system's linear part, right-preconditioned (`A M^-1`), as an operator for the Krylov
+/// methods.
 struct Linear<'a, const D: usize>(&'a mut StokesSystem<D>);
 
 impl<const D: usize> LinearOperator for Linear<'_, D> {
     fn dimension(&self) -> usize {
         self.0.unknowns()
     }
-    fn apply(&mut self, x: &[Real], y: &mut [Real]) {
-        self.0.residual(x, y, false);
+    fn apply(&mut self, u: &[Real], out: &mut [Real]) {
+        let system = &mut *self.0;
+        if system.coarse.is_none() {
+            system.residual(u, out, false);
+            return;
+        }
+        let mut y = std::mem::take(&mut system.preconditioned);
+        y.resize(u.len(), 0.0);
+        system.precondition(u, &mut y);
+        system.residual(&y, out, false);
+        system.preconditioned = y;
     }
 }
