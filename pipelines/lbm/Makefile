@@ -9,6 +9,7 @@
 #                                    #   and 1, 8, 27 per voxel and h/dx 1.0-1.5 (32^3 crop), beside the refined LBM
 #   make -C pipelines/lbm probe192   # time 200 steps of R = 3 on blobs64 (192^3)
 #   make -C pipelines/lbm compare POREKIT_FLAGS="--solver steady"   # porekit vs LBM, alternating
+#   make -C pipelines/lbm compare128 # the same on blobs128 -> out/compare128 (about 12 min)
 #   make -C pipelines/lbm images256  # optional 256^3 images (LBM only; do not run porekit on them)
 PY        ?= python3.11
 VENV      := $(CURDIR)/.venv
@@ -26,7 +27,7 @@ POREKIT_THREADS ?= 2
 TIMEOUT   ?= 600
 COMPARE_ARGS ?=
 
-.PHONY: all venv images images256 check lbm refine refine-smooth resolution probe192 compare clean distclean
+.PHONY: all venv images images256 check lbm refine refine-smooth resolution probe192 compare compare128 clean distclean
 all: lbm
 
 $(VENV)/.stamp: requirements.txt
@@ -84,6 +85,11 @@ $(PK):
 compare: $(IMG)/.stamp | $(PK)
 	$(NICE) $(VPY) compare.py --images $(COMPARE_IMAGES) --porekit $(PK) --threads $(POREKIT_THREADS) \
 		--lbm-threads $(LBM_THREADS) --timeout $(TIMEOUT) --porekit-flags "$(POREKIT_FLAGS)" $(COMPARE_ARGS)
+
+compare128: $(IMG)/.stamp | $(PK)
+	$(NICE) $(VPY) compare.py --images blobs128 --porekit $(PK) --threads $(POREKIT_THREADS) \
+		--lbm-threads $(LBM_THREADS) --timeout $(TIMEOUT) --porekit-flags "$(POREKIT_FLAGS)" \
+		--out $(OUT)/compare128 $(COMPARE_ARGS)
 
 clean:
 	rm -rf $(OUT)
