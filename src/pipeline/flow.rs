@@ -748,8 +748,13 @@ fn run_axis_steady<const D: usize>(
     let method = s.steady.method(system.unknowns());
     let checkpoint_path = s.output.join(format!("checkpoint{suffix}.h5"));
     let resumed = if s.resume {
-        let name = checkpoint_name(method, s.steady.coarse_block);
-        resume_point(&checkpoint_path, system.unknowns(), &name, axis)?
+        resume_point(
+            &checkpoint_path,
+            system.unknowns(),
+            method,
+            s.steady.coarse_block,
+            axis,
+        )?
     } else {
         None
     };
@@ -951,7 +956,8 @@ fn run_axis_steady<const D: usize>(
 fn resume_point(
     path: &Path,
     unknowns: usize,
-    name: &str,
+    method: Method,
+    coarse_block: usize,
     axis: usize,
 ) -> anyhow::Result<Option<Checkpoint>> {
     if !path.exists() {
@@ -963,6 +969,7 @@ fn resume_point(
         return Ok(None);
     }
     let c = read_checkpoint(path)?;
+    let name = checkpoint_name(method, coarse_block);
     if c.unknowns.len() != unknowns || c.method != name || c.axis != axis {
         bail!(
             "{}: the checkpoint is of another solve ({} unknowns, {}, axis {}; this one has {unknowns}, {name}, axis {}): resume with the scene and flags it was written with, or delete it",
@@ -977,7 +984,7 @@ fn resume_point(
         "--resume: continuing from {} at iteration {}{}",
         path.display(),
         c.iterations,
-        if name.starts_with("bicgstab") {
+        if method == Method::Bicgstab {
             " (BiCGSTAB restarts its recurrence there: the result agrees within the tolerance, not bit for bit)"
         } else {
             ""

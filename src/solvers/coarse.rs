@@ -19,6 +19,7 @@
 //! order: the result does not depend on the thread count.
 
 use crate::math::{Domain, Real, Vector};
+use crate::neighbors::NeighborList;
 use rayon::prelude::*;
 
 /// The constant `c` of the Kozeny estimate `k = phi r_h^2 / c` that sets the correction's
@@ -37,9 +38,8 @@ const ASSEMBLY_CHUNK: usize = 2048;
 pub struct CoarsePressure {
     /// Aggregate of each fluid particle, in the system's order.
     aggregate: Vec<u32>,
-    /// Fluid particles of each aggregate (CSR).
-    member_offsets: Vec<usize>,
-    members: Vec<u32>,
+    /// Fluid particles of each aggregate.
+    members: NeighborList,
     /// Each fluid particle's entry of `E`: the inverse of its pressure scale.
     weight: Vec<Real>,
     /// The coarse Laplacian `P^T L P` and its multigrid hierarchy.
@@ -52,8 +52,8 @@ pub struct CoarsePressure {
     gain: Real,
 }
 
-/// What the coarse correction is built from: the fluid particles in the system's order, and
-/// the fluid pairs with their viscous weights.
+/// What the coarse correction is built from besides the fluid pairs: the fluid particles in
+/// the system's order, the aggregate size and the weights.
 pub struct CoarseInput<'a, const D: usize> {
     pub positions: &'a [Vector<D>],
     pub domain: &'a Domain<D>,
@@ -135,19 +135,12 @@ impl CoarsePressure {
             return None;
         }
         let aggregate: Vec<u32> = cells.iter().map(|&c| number[c]).collect();
-        let mut member_offsets = vec![0usize; n + 1];
-        for &a in &aggregate {
-            member_offsets[a as usize + 1] += 1;
-        }
-        for a in 0..n {
-            member_offsets[a + 1] += member_offsets[a];
-        }
-        let mut fill = member_offsets.clone();
-        let mut members = vec![0u32; nf];
-        for (i, &a) in aggregate.iter().enumerate() {
-            members[fill[a as usize]] = i as u32;
-            fill[a as usize] += 1;
-        }
+        // Each particle lists its one aggregate; the transpose lists each aggregate's particles.
+        let membership = NeighborList {
+            offsets: (0..=nf).collect(),
+            indices: aggregate.clone(),
+        };
+        let (members, _) = membership.transpose(n);
         // Couplings between aggregates, summed in fixed chunks of fine rows, then merged in
         // chunk order.
         let chunks: Vec<Vec<(u32, u32, Real)>> = (0..nf.div_ceil(ASSEMBLY_CHUNK))
@@ -178,7 +171,6 @@ impl CoarsePressure {
         let multigrid = Multigrid::new(laplacian, grid_cell, counts.to_vec());
         Some(Self {
             aggregate,
-            member_offsets,
             members,
             weight,
             multigrid,
@@ -199,11 +191,12 @@ impl CoarsePressure {
 
     /// `x = y + beta E L_c^-1 E^T y` for the scaled pressures `y`.
     pub fn apply(&self, y: &[Real], x: &mut [Real]) {
-        let (offsets, members, weight) = (&self.member_offsets, &self.members, &self.weight);
+        let (members, weight) = (&self.members, &self.weight);
         let mut rhs: Vec<Real> = (0..self.len())
             .into_par_iter()
             .map(|a| {
-                members[offsets[a]..offsets[a + 1]]
+                members
+                    .of(a)
                     .iter()
                     .map(|&i| weight[i as usize] * y[i as usize])
                     .sum()
